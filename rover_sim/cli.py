@@ -1,0 +1,94 @@
+"""The `rover-sim` command: one entry point, one subcommand per capability.
+
+Each subcommand lives beside the code it drives and exposes two functions:
+``add_arguments(parser)`` and ``main(args) -> int``. They are imported lazily so
+that ``rover-sim odometry`` (pure numpy) never imports MuJoCo.
+
+Bad input anywhere raises ``ValueError`` (or ``OSError`` for files); this module
+turns it into one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help). Order is the order of `rover-sim --help`.
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("rover_sim.run_command", "simulate one run and write its logs"),
+    "odometry": ("odometry.command", "apply an odometry rule to an encoder/gyro log"),
+    "reproduce": ("experiments.reproduce", "rerun the paper's Tables I-II and Figure 7"),
+    "sweep": ("experiments.sweep", "run a grid of simulations (local cores or Ray)"),
+    "view": ("rover_sim.rerun_view", "open a saved run in the Rerun viewer"),
+}
+
+DESCRIPTION = """\
+MuJoCo testbed for over-constrained skid-steer rovers, after Ojeda & Borenstein,
+"Methods for the Reduction of Odometry Errors in Over-constrained Mobile Robots".
+A beltless Pioneer AT (four independently driven wheels) drives over a simulated
+sand track; quantized encoders and a fibre-optic gyro feed the paper's odometry
+rules (Baseline, Fewest Pulses, Expert Rules #1 and #2).
+
+Units: SI inside (m, s, rad); speeds on the command line in mm/s as in the paper.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rover-sim",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = _load(module_name)
+        sp = sub.add_parser(
+            name,
+            help=help_text,
+            description=getattr(module, "__doc__", None) or help_text,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        module.add_arguments(sp)
+        sp.set_defaults(_module=module)
+    return parser
+
+
+def _load(module_name: str):
+    return importlib.import_module(module_name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    # Build only the parser of the chosen subcommand when one is named, so that a
+    # pure-numpy subcommand does not import the simulator.
+    if argv and argv[0] in SUBCOMMANDS:
+        parser = argparse.ArgumentParser(prog="rover-sim")
+        sub = parser.add_subparsers(dest="command")
+        module_name, help_text = SUBCOMMANDS[argv[0]]
+        module = _load(module_name)
+        sp = sub.add_parser(
+            argv[0],
+            description=getattr(module, "__doc__", None) or help_text,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        module.add_arguments(sp)
+        sp.set_defaults(_module=module)
+    else:
+        parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_module", None) is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args._module.main(args) or 0)
+    except KeyboardInterrupt:
+        print("rover-sim: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:
+        print(f"rover-sim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
