@@ -1,0 +1,42 @@
+"""Wheel motion controllers of the Pioneer AT: the paper's PID and cross-coupled control (CCC).
+
+Pure numpy (no MuJoCo): encoder angles and commanded wheel rates in, motor duty out.
+
+- :mod:`controllers.base`: the :class:`WheelController` interface, :func:`make_controller`,
+  :func:`wheel_rates_from_twist`.
+- :mod:`controllers.pid`: independent position-form PID per wheel (Ojeda & Borenstein, Sec. 3.1).
+- :mod:`controllers.ccc`: cross-coupled control (Sec. 2.2; Feng, Koren & Borenstein 1993).
+- :mod:`controllers.plant`, :mod:`controllers.tuning`: the design model and the gain design.
+"""
+
+from .base import (
+    LEFT,
+    RIGHT,
+    WHEEL_NAMES,
+    WheelController,
+    controller_names,
+    make_controller,
+    wheel_rates_from_twist,
+)
+from .ccc import CCCController
+from .pid import PIDController
+from .plant import WheelPlant
+from .tuning import CCCGains, PIDGains, design_ccc_gains, design_pid_gains, stability_report
+
+__all__ = [
+    "LEFT",
+    "RIGHT",
+    "WHEEL_NAMES",
+    "CCCController",
+    "CCCGains",
+    "PIDController",
+    "PIDGains",
+    "WheelController",
+    "WheelPlant",
+    "controller_names",
+    "design_ccc_gains",
+    "design_pid_gains",
+    "make_controller",
+    "stability_report",
+    "wheel_rates_from_twist",
+]

@@ -1,0 +1,46 @@
+"""Ojeda & Borenstein's odometry rules as a pure-numpy library (never imports MuJoCo).
+
+- ``odometry.log``: the encoder/gyro log contract, ``read_log``, ``from_arrays``.
+- ``odometry.rules``: Baseline (Eq. 2), Fewest Pulses (Section 2.1), Expert Rules #1 and #2
+  (Section 2.3, Eq. 3-4), gyro heading; ``RULES`` keyed by the command-line names.
+- ``odometry.dead_reckoning``: increments -> trajectory (M + 1, 3) of x, y, theta.
+- ``odometry.metrics``: effectiveness S (Eq. 5-7), end-point error, Table II's error E.
+- ``odometry.calibration``: effective track width of a skid-steer vehicle.
+- ``odometry.command``: the ``rover-sim odometry`` subcommand.
+"""
+
+from odometry.calibration import calibrate_track_width
+from odometry.dead_reckoning import dead_reckon, final_pose
+from odometry.log import EncoderLog, LogError, from_arrays, read_log
+from odometry.metrics import effectiveness_s, end_point_error_mm, rms_end_point_error_mm
+from odometry.rules import (
+    RULES,
+    OdometryIncrements,
+    apply_rule,
+    baseline,
+    expert_rule_1,
+    expert_rule_2,
+    fewest_pulses,
+    gyro_heading,
+)
+
+__all__ = [
+    "RULES",
+    "EncoderLog",
+    "LogError",
+    "OdometryIncrements",
+    "apply_rule",
+    "baseline",
+    "calibrate_track_width",
+    "dead_reckon",
+    "effectiveness_s",
+    "end_point_error_mm",
+    "expert_rule_1",
+    "expert_rule_2",
+    "fewest_pulses",
+    "final_pose",
+    "from_arrays",
+    "gyro_heading",
+    "read_log",
+    "rms_end_point_error_mm",
+]

@@ -1,0 +1,119 @@
+"""The common interface of the wheel controllers, their registry, and twist-to-wheel kinematics.
+
+Every controller runs at a fixed control period ``dt`` and, each step, maps the driver's commanded
+wheel rates and the encoder angles to a normalized motor voltage::
+
+    u = controller(commanded_rate, measured_angle)   # (4,) rad/s, (4,) rad -> (4,) in [-1, 1]
+
+Wheel order everywhere is :data:`WHEEL_NAMES` = ("lf", "lb", "rf", "rb"). Controllers are
+registered by name (as dm_control's ``suite``) and built with :func:`make_controller`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+WHEEL_NAMES: tuple[str, str, str, str] = ("lf", "lb", "rf", "rb")
+N_WHEELS = 4
+LEFT: tuple[int, int] = (0, 1)
+RIGHT: tuple[int, int] = (2, 3)
+
+
+@runtime_checkable
+class WheelController(Protocol):
+    """A 4-wheel rate controller with internal state.
+
+    Attributes:
+        dt: control period (s); the controller must be called exactly once per period.
+    """
+
+    dt: float
+
+    def reset(self) -> None:
+        """Clear the state; the next call starts afresh from the measured angles."""
+
+    def __call__(self, commanded_rate: Any, measured_angle: Any) -> np.ndarray:
+        """One control step.
+
+        Args:
+            commanded_rate: (4,) wheel rates from the driver (rad/s, positive = forward).
+            measured_angle: (4,) encoder wheel angles (rad), count * 2 pi / CPR.
+
+        Returns:
+            (4,) normalized motor voltage (PWM duty) in [-1, 1].
+        """
+        ...
+
+
+_REGISTRY: dict[str, Callable[..., WheelController]] = {}
+
+
+def register(name: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Class decorator: make a controller constructor available to :func:`make_controller`."""
+
+    def add(factory: Callable[..., Any]) -> Callable[..., Any]:
+        if name in _REGISTRY:
+            raise ValueError(f"controller {name!r} is already registered")
+        _REGISTRY[name] = factory
+        return factory
+
+    return add
+
+
+def controller_names() -> tuple[str, ...]:
+    """Names accepted by :func:`make_controller`, sorted."""
+    _load_builtin()
+    return tuple(sorted(_REGISTRY))
+
+
+def make_controller(name: str, dt: float = 0.01, **gains: Any) -> WheelController:
+    """Build a registered controller.
+
+    Args:
+        name: "pid" (:class:`controllers.pid.PIDController`) or "ccc"
+            (:class:`controllers.ccc.CCCController`).
+        dt: control period (s).
+        **gains: passed to the constructor: ``gains=`` a whole gains dataclass, ``plant=`` a
+            :class:`controllers.plant.WheelPlant`, or single gain fields (e.g. ``kp=1.0`` for
+            "pid"; ``pair=PIDGains(...)`` or ``omega_min=0.2`` for "ccc").
+
+    Raises:
+        ValueError: unknown name (the message lists the choices) or unknown gain.
+    """
+    _load_builtin()
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown controller {name!r}; choices: {', '.join(sorted(_REGISTRY))}")
+    return _REGISTRY[name](dt, **gains)
+
+
+def wheel_rates_from_twist(
+    v: float, omega: float, wheel_radius: float, track_width: float
+) -> np.ndarray:
+    """Skid-steer inverse kinematics: body twist to the four wheel rates.
+
+    w_L = (v - omega B / 2) / r for lf and lb, w_R = (v + omega B / 2) / r for rf and rb.
+
+    Args:
+        v: forward speed (m/s).
+        omega: yaw rate (rad/s, positive = counter-clockwise, i.e. turning left).
+        wheel_radius: r (m).
+        track_width: B, distance between the left and right wheel centres (m).
+
+    Returns:
+        (4,) wheel rates (rad/s) in :data:`WHEEL_NAMES` order.
+    """
+    for label, x in (("wheel_radius", wheel_radius), ("track_width", track_width)):
+        if not math.isfinite(x) or x <= 0.0:
+            raise ValueError(f"{label} must be a finite positive length, got {x!r}")
+    left = (v - omega * track_width / 2.0) / wheel_radius
+    right = (v + omega * track_width / 2.0) / wheel_radius
+    return np.array([left, left, right, right], dtype=float)
+
+
+def _load_builtin() -> None:
+    # The built-in controllers register themselves on import.
+    from . import ccc, pid  # noqa: F401

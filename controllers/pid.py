@@ -1,0 +1,175 @@
+"""The paper's conventional controller: an independent position-form PID on each wheel.
+
+Ojeda & Borenstein, Section 3.1, compare CCC with "a standard Proportional-Integral-Differential
+(PID) controller, as customary in many robotic platforms": each wheel follows its own commanded
+rate, blind to the other three. As in the motion controllers of that era (the Pioneer's P2OS, the
+LM629 chip) the loop closes on the wheel *angle* against a reference that integrates the rate
+command. Per wheel i, at control step k with period T::
+
+    theta*_k = theta*_{k-1} + w*_k T                              reference angle (rad)
+    e_k      = theta*_k - theta_k                                 following error (rad)
+    w^_k     = filter((theta_k - theta_{k-1}) / T)                 first-difference rate (rad/s)
+    I_k      = I_{k-1} + e_k T    unless held (anti-windup)       (rad s)
+    u_k      = clip(w*_k / w_noload + Kp e_k + Ki I_k + Kd (w*_k - w^_k), -1, 1)
+
+``w*_k / w_noload`` is the back-EMF feed-forward: the duty that holds w*_k against the motor's own
+speed-torque slope. The reference is advanced by the *current* command before the error is taken,
+so that without the filter the derivative term is exactly Kd (e_k - e_{k-1}) / T: the loop is a PID
+on e (the transfer function analysed in :mod:`controllers.tuning`). Anti-windup is conditional
+integration: the integral is frozen while the output is clipped and the error pushes it further
+into the limit (Astrom & Hagglund, *Advanced PID Control*, 2006, Sec. 3.5).
+
+The reference starts at the first measured angle after :meth:`PIDController.reset`, so a
+controller can be attached to wheels at any angle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+from typing import Any
+
+import numpy as np
+
+from .base import N_WHEELS, register
+from .plant import WheelPlant
+from .tuning import DEFAULT_DT, PIDGains
+
+_SHAPE = (N_WHEELS,)
+
+
+def apply_overrides(gains: Any, overrides: dict[str, Any], owner: str) -> Any:
+    """``dataclasses.replace`` that names the valid keys when given an unknown one."""
+    valid = {f.name for f in fields(gains)}
+    unknown = sorted(set(overrides) - valid)
+    if unknown:
+        raise ValueError(f"{owner}: unknown gain(s) {unknown}; valid: {sorted(valid)}")
+    return replace(gains, **overrides) if overrides else gains
+
+
+def check_dt(dt: Any) -> float:
+    """``dt`` as a float (s), or ValueError unless finite and positive."""
+    if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(f"dt must be a finite positive number of seconds, got {dt!r}")
+    return float(dt)
+
+
+def within_limits(v: np.ndarray) -> bool:
+    """True if every element of v lies in [-1, 1] (a fast test for small arrays)."""
+    values = v.tolist()
+    return -1.0 <= min(values) and max(values) <= 1.0
+
+
+def check_inputs(commanded_rate: Any, measured_angle: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Both inputs as float arrays of shape (4,), or ValueError."""
+    cmd = np.asarray(commanded_rate, dtype=float)
+    theta = np.array(measured_angle, dtype=float)  # a copy: it is kept as the previous angle
+    if cmd.shape != _SHAPE or theta.shape != _SHAPE:
+        raise ValueError(
+            f"commanded_rate and measured_angle must have shape (4,), got {cmd.shape} and "
+            f"{theta.shape}"
+        )
+    return cmd, theta
+
+
+@register("pid")
+class PIDController:
+    """Independent position-form PID per wheel, vectorised over the 4 wheels (module docstring).
+
+    Args:
+        dt: control period T (s).
+        gains: loop gains; default :class:`PIDGains` (designed in :mod:`controllers.tuning`).
+        plant: supplies omega_noload for the feed-forward; default :class:`WheelPlant`.
+        **overrides: individual :class:`PIDGains` fields, e.g. ``kp=1.2``.
+
+    Call with ``commanded_rate`` (4,) rad/s and ``measured_angle`` (4,) rad (encoder angles);
+    returns u (4,) in [-1, 1].
+    """
+
+    def __init__(
+        self,
+        dt: float = DEFAULT_DT,
+        *,
+        gains: PIDGains | None = None,
+        plant: WheelPlant | None = None,
+        **overrides: float,
+    ) -> None:
+        self.dt = check_dt(dt)
+        self.gains = apply_overrides(gains or PIDGains(), overrides, type(self).__name__)
+        self._setup(self.gains, plant)
+
+    def _setup(self, wheel_gains: PIDGains, plant: WheelPlant | None) -> None:
+        self.wheel_gains = wheel_gains
+        self.plant = plant or WheelPlant()
+        self._beta = self.dt / (wheel_gains.tau_d + self.dt)
+        self._c_cmd = 1.0 / self.plant.no_load_speed + wheel_gains.kd
+        self._kd_over_dt = wheel_gains.kd / self.dt
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state; the next call re-anchors the references at the measured angles."""
+        self._started = False
+        self._ref = np.zeros(N_WHEELS)
+        self._integral = np.zeros(N_WHEELS)
+        self._prev = np.zeros(N_WHEELS)
+        self._delta = np.zeros(N_WHEELS)
+        self._rate = np.zeros(N_WHEELS)
+
+    @property
+    def reference_angle(self) -> np.ndarray:
+        """theta* (4,), rad."""
+        return self._ref.copy()
+
+    @property
+    def integral(self) -> np.ndarray:
+        """Integral of the following error (4,), rad s."""
+        return self._integral.copy()
+
+    @property
+    def rate_estimate(self) -> np.ndarray:
+        """w^ (4,), the (filtered) first-difference wheel rate, rad/s."""
+        return self._delta / self.dt if self._beta == 1.0 else self._rate.copy()
+
+    def _wheel_terms(self, cmd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Advance estimator and reference; return (u without the integral term, e), both (4,)."""
+        if not self._started:
+            self._started = True
+            self._prev = theta
+            self._ref = theta.copy()
+        self._delta = delta = theta - self._prev
+        self._prev = theta
+        self._ref += cmd * self.dt
+        e = self._ref - theta
+        g = self.wheel_gains
+        # u_ff + Kp e + Kd (w* - w^), with the constant factors folded (see module docstring).
+        v = cmd * self._c_cmd
+        v += g.kp * e
+        if self._beta == 1.0:
+            v -= self._kd_over_dt * delta
+        else:
+            self._rate += self._beta * (delta / self.dt - self._rate)
+            v -= g.kd * self._rate
+        return v, e
+
+    def _clip_with_anti_windup(
+        self, v: np.ndarray, e: np.ndarray, integral_trial: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Saturate v (4,) that holds Ki * integral_trial; return (u, held mask) and keep I.
+
+        Conditional integration: a wheel's integral is held (not advanced) while its output is
+        clipped and its error pushes it deeper into the limit.
+        """
+        hold = (np.abs(v) > 1.0) & (v * e > 0.0)
+        v -= self.wheel_gains.ki * (integral_trial - self._integral) * hold
+        self._integral = np.where(hold, self._integral, integral_trial)
+        return np.clip(v, -1.0, 1.0), hold
+
+    def __call__(self, commanded_rate: Any, measured_angle: Any) -> np.ndarray:
+        cmd, theta = check_inputs(commanded_rate, measured_angle)
+        v, e = self._wheel_terms(cmd, theta)
+        trial = self._integral + e * self.dt
+        v += self.wheel_gains.ki * trial
+        if within_limits(v):  # fast path: nothing clipped
+            self._integral = trial
+            return v
+        return self._clip_with_anti_windup(v, e, trial)[0]

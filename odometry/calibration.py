@@ -1,0 +1,85 @@
+"""Calibration of the effective track width B of a skid-steer vehicle.
+
+A skid-steer vehicle turns as if its track were wider than the geometric one: Mandow et al.
+(IROS 2007) measured a steering efficiency chi ~ 0.69-0.76 on a Pioneer 3-AT, i.e. an effective
+track ~ B / chi. The B of Eq. 3-4 (and of every rule's heading) should be that effective value.
+
+UMBmark-style, the track is fitted from a turning manoeuvre: the encoder-derived heading change
+per interval, (D_R - D_L) / B (Eq. 3 times T), should match a reference heading change (the gyro's
+omega_z T, or a known true yaw change). Least squares in u = 1/B over the M intervals has the
+closed form u = sum(dS psi) / sum(dS^2), with dS = D_R - D_L (m) and psi the reference (rad).
+Encoder noise in dS biases u slightly low (errors in the regressor); it is negligible when the
+turning differential is many counts per interval.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from odometry.log import EncoderLog
+from odometry.rules import DEFAULT_CORRECTION, apply_rule
+
+__all__ = ["CALIBRATION_RULES", "calibrate_track_width"]
+
+# Rules whose side displacements do not depend on B or the gyro (Expert Rule #2's do, Eq. 4).
+CALIBRATION_RULES = ("baseline", "fewest", "er1")
+
+
+def calibrate_track_width(
+    log: EncoderLog,
+    metres_per_count: float,
+    *,
+    rule: str = "baseline",
+    reference: str | np.ndarray = "gyro",
+    correction: float = DEFAULT_CORRECTION,
+) -> float:
+    """Fit the effective track width B_eff (m) by least squares over the log's intervals.
+
+    Args:
+        log: a turning manoeuvre (M intervals).
+        metres_per_count: m per encoder count (> 0).
+        rule: whose side displacements D_L, D_R to use; one of ``CALIBRATION_RULES``.
+        reference: ``"gyro"`` (psi_i = omega_z,i T_i) or the true yaw change per interval,
+            shape (M,), rad.
+        correction: c of the Fewest Pulses Measure (counts), for ``fewest`` and ``er1``.
+    Returns:
+        B_eff in metres, the B minimising sum_i ((D_R - D_L)_i / B - psi_i)^2 over 1/B.
+    Raises:
+        ValueError for another rule, a reference of the wrong shape or not finite, a log
+        with no turning, or a fit whose sign says the encoders and reference disagree.
+    """
+    if rule not in CALIBRATION_RULES:
+        raise ValueError(
+            f"rule {rule!r} cannot calibrate the track width (its displacements depend on B "
+            f"or the gyro); use one of {', '.join(CALIBRATION_RULES)}"
+        )
+    if isinstance(reference, str):
+        if reference != "gyro":
+            raise ValueError(
+                f"reference must be 'gyro' or an array of yaw changes, got {reference!r}"
+            )
+        psi = np.diff(log.t) * log.rate()
+    else:
+        psi = np.asarray(reference, dtype=np.float64)
+        if psi.shape != (log.n_intervals,):
+            raise ValueError(
+                f"reference yaw changes must have shape ({log.n_intervals},), got {psi.shape}"
+            )
+        if not np.isfinite(psi).all():
+            bad = int(np.argmin(np.isfinite(psi))) + 1
+            raise ValueError(f"reference yaw change of interval {bad} is not finite")
+    # B = 1 is a placeholder: these rules' D_L, D_R do not depend on it.
+    inc = apply_rule(rule, log, metres_per_count, 1.0, correction=correction)
+    d_s = inc.d_right - inc.d_left
+    ss = float(np.dot(d_s, d_s))
+    if ss == 0.0:
+        raise ValueError("the log has no turning (D_R - D_L is zero throughout): cannot fit B")
+    inverse = float(np.dot(d_s, psi)) / ss
+    if not (math.isfinite(inverse) and inverse > 0.0):
+        raise ValueError(
+            f"fitted 1/B = {inverse:.6g} 1/m is not positive: encoders and reference turn "
+            "opposite ways (swapped sides or gyro sign?)"
+        )
+    return 1.0 / inverse

@@ -1,0 +1,160 @@
+"""Apply one of Ojeda & Borenstein's odometry rules to an encoder/gyro log; print the end pose.
+
+Log (CSV, header row): t (s, strictly increasing); gyro_z (rad/s, counter-clockwise positive,
+the mean rate over the interval ending at that row; the first row's is unused); one column per
+encoder named l... (left side) or r... (right side), e.g. lf,lb,rf,rb or lf,lm,lb,rf,rm,rb,
+holding cumulative integer counts. The first row is the starting state; per-interval counts are
+differences of consecutive rows. No other column is allowed.
+
+Rules, per sampling interval and per side (D = counts x --metres-per-count):
+  baseline      mean of the side's encoders (Eq. 2)
+  fewest        Fewest Pulses: the smallest-magnitude reading, plus --correction c (counts)
+                in the direction of motion when the side's encoders disagree (Section 2.1)
+  er1           Expert Rule #1: the mean if max - min <= 1 count, else fewest (Section 2.3)
+  er2           Expert Rule #2: as er1, but if exactly one side passed that test the other
+                side comes from the gyro, D_L = D_R - w T B or D_R = D_L + w T B (Eq. 3-4)
+  gyro-heading  conventional gyro use, for comparison: er1 displacements, heading w T
+Dead reckoning from (0, 0, 0), x forward, y left: D = (D_L + D_R)/2, dtheta = (D_R - D_L)/B,
+x += D cos(theta + dtheta/2), y += D sin(theta + dtheta/2), theta += dtheta.
+
+Output: one JSON object {"x": m, "y": m, "theta": rad (accumulated, not wrapped)}; with
+--calibrate-track-width also "track_width_m", the effective track B fitted against the log's
+own gyro (least squares in 1/B) and then used. --trajectory writes CSV t,x,y,theta after every
+interval (first row the start), atomically. Bad input: one line on stderr, exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import tempfile
+
+import numpy as np
+
+from odometry.calibration import CALIBRATION_RULES, calibrate_track_width
+from odometry.dead_reckoning import dead_reckon
+from odometry.log import read_log
+from odometry.rules import DEFAULT_CORRECTION, RULES, apply_rule
+
+__all__ = ["add_arguments", "main", "write_trajectory"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``odometry`` subcommand's arguments (values are checked in :func:`main`)."""
+    parser.add_argument("log", metavar="LOG.csv", help="encoder/gyro log (see above)")
+    parser.add_argument(
+        "--rule",
+        metavar="{" + ",".join(RULES) + "}",
+        default=None,
+        help="odometry rule (required)",
+    )
+    parser.add_argument(
+        "--metres-per-count",
+        metavar="M",
+        default=None,
+        help="wheel travel per encoder count, m (required, > 0)",
+    )
+    parser.add_argument(
+        "--track-width",
+        metavar="B",
+        default=None,
+        help="(effective) track width B, m (> 0); required unless --calibrate-track-width",
+    )
+    parser.add_argument(
+        "--calibrate-track-width",
+        action="store_true",
+        help="fit the effective track width from this log against its gyro, then use it",
+    )
+    parser.add_argument(
+        "--correction",
+        metavar="C",
+        default=str(DEFAULT_CORRECTION),
+        help=f"Fewest Pulses correction c, counts, in [0, 1] (default {DEFAULT_CORRECTION})",
+    )
+    parser.add_argument(
+        "--trajectory",
+        metavar="OUT.csv",
+        default=None,
+        help="also write the pose after every interval (CSV t,x,y,theta)",
+    )
+
+
+def _number(option: str, value: object) -> float:
+    if value is None:
+        raise ValueError(f"{option} is required")
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except ValueError:
+        raise ValueError(f"{option}: {value!r} is not a number") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{option} must be finite, got {value!r}")
+    return number
+
+
+def _positive(option: str, value: object) -> float:
+    number = _number(option, value)
+    if number <= 0:
+        raise ValueError(f"{option} must be > 0, got {value!r}")
+    return number
+
+
+def write_trajectory(path: str | os.PathLike[str], t: np.ndarray, pose: np.ndarray) -> None:
+    """Write CSV ``t,x,y,theta`` ((N,) s and (N, 3) m, m, rad) atomically.
+
+    The file is written to a temporary file in the same directory and moved into place with
+    ``os.replace``, so a failure never leaves a partial file.
+    """
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".trajectory-", suffix=".csv.tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            np.savetxt(
+                f,
+                np.column_stack([t, pose]),
+                fmt="%.15g",
+                delimiter=",",
+                header="t,x,y,theta",
+                comments="",
+            )
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the subcommand: print the final pose as JSON; raise ValueError on bad input."""
+    rule = args.rule
+    if rule is None:
+        raise ValueError("--rule is required (choose from " + ", ".join(RULES) + ")")
+    if rule not in RULES:
+        raise ValueError(f"unknown rule {rule!r} (choose from {', '.join(RULES)})")
+    metres_per_count = _positive("--metres-per-count", args.metres_per_count)
+    correction = _number("--correction", args.correction)
+    if args.calibrate_track_width and args.track_width is not None:
+        raise ValueError("give either --track-width or --calibrate-track-width, not both")
+    if not args.calibrate_track_width:
+        track_width = _positive("--track-width", args.track_width)
+    log = read_log(args.log)
+    result: dict[str, float] = {}
+    if args.calibrate_track_width:
+        # er2 and gyro-heading use the gyro themselves: fit with er1's displacements.
+        fit_rule = rule if rule in CALIBRATION_RULES else "er1"
+        track_width = calibrate_track_width(
+            log, metres_per_count, rule=fit_rule, reference="gyro", correction=correction
+        )
+    pose = dead_reckon(apply_rule(rule, log, metres_per_count, track_width, correction=correction))
+    x, y, theta = (float(v) for v in pose[-1])
+    result.update(x=x, y=y, theta=theta)
+    if args.calibrate_track_width:
+        result["track_width_m"] = track_width
+    if args.trajectory is not None:
+        write_trajectory(args.trajectory, log.t, pose)
+    print(json.dumps(result))
+    return 0

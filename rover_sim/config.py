@@ -1,0 +1,271 @@
+"""Frozen, self-validating configuration of a run: the one home of every sweepable parameter.
+
+The robot's nominal physical parameters live in the MJCF (``models/pioneer_at/``, derived in its
+README). ``DriveTrainConfig`` holds optional overrides of them (``None`` = the model's value), so a
+sweep can vary gearbox friction without a second copy of the default. The track, the sensors and
+the rates have their home here. Units are SI; the command line speaks mm/s as the paper does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from rover_sim.sensors import EncoderConfig, GyroConfig
+
+PATH_NAMES = ("straight", "winding")
+CONTROLLER_NAMES = ("pid", "ccc")
+WHEELS = ("lf", "lb", "rf", "rb")
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+def _non_negative(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class TrackConfig:
+    """The indoor sand track (paper, Section 3 and Figure 5). Sources in the model README.
+
+    Attributes:
+      length_m, width_m: 12 m x 2 m (paper).
+      start_margin_m: sand behind the Start Point; the 10 m path ends 1 m before the far end.
+      cell_m: heightfield grid spacing. The cost of a physics step grows with the resolution
+        under the wheels; 4 cm resolves 10 cm-wide footprints.
+      friction: sliding friction coefficient of tyre on sand. Dry quartz sand has an internal
+        friction angle of 28-35 deg (tan = 0.53-0.70, Wong, Theory of Ground Vehicles); a rubber
+        tyre on loose sand slides below that. The paper calls it "a low traction surface".
+      rolling_resistance: coefficient of rolling resistance c_rr (resisting force / normal load)
+        from compaction of the sand ahead of each wheel; 0.04-0.3 for tyres on sand (Wong;
+        Gillespie, Fundamentals of Vehicle Dynamics). Applied as a horizontal force at each hub
+        opposing its motion, proportional to that wheel's contact normal force, so the drive must
+        supply thrust through the (slipping) contact, as in terramechanics.
+      softness_timeconst_s: MuJoCo contact solref time constant; larger = softer sand, more sinkage.
+      sinkage_m: solimp transition width: the depth over which the contact stiffens (wheels sink
+        a few millimetres into the 3 cm sand layer).
+      footprints_per_m2, footprint_depth_m, footprint_length_m, footprint_width_m: the footstep
+        depressions of Figure 5 (adult shoe print ~28 x 11 cm, 1-3 cm deep in loose sand).
+      roughness_m, roughness_length_m: RMS height and correlation length of small irregularities
+        from prior traverses.
+    """
+
+    length_m: float = 12.0
+    width_m: float = 2.0
+    start_margin_m: float = 1.0
+    cell_m: float = 0.04
+    friction: float = 0.5
+    rolling_resistance: float = 0.06
+    softness_timeconst_s: float = 0.02
+    sinkage_m: float = 0.005
+    footprints_per_m2: float = 1.5
+    footprint_depth_m: float = 0.02
+    footprint_length_m: float = 0.28
+    footprint_width_m: float = 0.11
+    roughness_m: float = 0.003
+    roughness_length_m: float = 0.08
+
+    def __post_init__(self) -> None:
+        _positive(self, "length_m", "width_m", "cell_m", "friction", "softness_timeconst_s",
+                  "sinkage_m", "footprint_length_m", "footprint_width_m", "roughness_length_m")
+        _non_negative(self, "start_margin_m", "rolling_resistance", "footprints_per_m2",
+                      "footprint_depth_m", "roughness_m")
+        if self.start_margin_m + 10.0 > self.length_m:
+            raise ValueError("length_m must leave room for the 10 m path after start_margin_m")
+        if self.cell_m > 0.5:
+            raise ValueError(f"cell_m must be at most 0.5 m, got {self.cell_m}")
+
+
+@dataclass(frozen=True)
+class DriveTrainConfig:
+    """Overrides of the per-wheel drive train in the MJCF ``wheel`` class (None = model value).
+
+    Attributes (at the wheel shaft):
+      gearbox_friction_nm: dry (Coulomb) friction of gearbox and bearings, N m (joint frictionloss).
+      gearbox_friction_spread: relative standard deviation of that friction between the four
+        gearboxes (manufacturing spread; drawn per wheel from the run's seed, clipped to +-2 sigma).
+      gearbox_damping_nms: viscous friction, N m s/rad.
+      rotor_inertia_kgm2: motor rotor inertia reflected through the gearbox, kg m^2 (armature).
+      stall_torque_nm: motor torque at full voltage and zero speed, N m.
+      noload_speed_rad_s: wheel speed at full voltage and no load, rad/s.
+      current_limit_nm: torque limit from the motor driver's current limit, N m.
+      extra_friction_nm: extra dry friction on single wheels, e.g. {"lb": 1.5} (a worn gearbox).
+    """
+
+    gearbox_friction_nm: float | None = None
+    gearbox_friction_spread: float = 0.25
+    gearbox_damping_nms: float | None = None
+    rotor_inertia_kgm2: float | None = None
+    stall_torque_nm: float | None = None
+    noload_speed_rad_s: float | None = None
+    current_limit_nm: float | None = None
+    extra_friction_nm: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("gearbox_friction_nm", "gearbox_damping_nms", "rotor_inertia_kgm2"):
+            if getattr(self, name) is not None:
+                _non_negative(self, name)
+        for name in ("stall_torque_nm", "noload_speed_rad_s", "current_limit_nm"):
+            if getattr(self, name) is not None:
+                _positive(self, name)
+        _non_negative(self, "gearbox_friction_spread")
+        if self.gearbox_friction_spread >= 0.5:
+            raise ValueError("gearbox_friction_spread must be below 0.5")
+        for wheel, value in self.extra_friction_nm.items():
+            if wheel not in WHEELS:
+                raise ValueError(
+                    f"extra_friction_nm: unknown wheel {wheel!r}, choose from {WHEELS}"
+                )
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"extra_friction_nm[{wheel!r}] must be >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything one run depends on. ``seed`` feeds every random draw of the run.
+
+    Attributes:
+      path: "straight" or "winding" (paper, Section 3, Figure 6).
+      speed_mm_s: commanded speed, 50-1500 mm/s (Table I).
+      controller: "pid" (per-wheel, the paper's conventional controller) or "ccc".
+      seed: seeds the encoder phases, gyro noise, gearbox spread and (unless track_seed is
+        set) the track surface.
+      track_seed: seeds the track surface alone; None = the run's seed. Fixing it keeps one
+        track (the paper's sand bed) across runs that differ only in sensor noise.
+      firmware_track_width_m: the track width the robot's firmware uses to turn a commanded
+        twist (v, yaw rate) into wheel speeds. Skid-steer firmware is calibrated for turning:
+        the geometric 0.394 m divided by the steering efficiency 0.7 (Mandow et al. 2007).
+      timestep_s: physics step. control_rate_hz: wheel controller and gyro output rate (must be
+        an integer divisor of the physics rate). sample_rate_hz: odometry sampling rate of the
+        log (an integer divisor of the control rate); 10 Hz is the Pioneer's 100 ms cycle.
+    """
+
+    path: str = "straight"
+    speed_mm_s: float = 200.0
+    controller: str = "pid"
+    seed: int = 0
+    track_seed: int | None = None
+    firmware_track_width_m: float = 0.56
+    timestep_s: float = 0.002
+    control_rate_hz: float = 100.0
+    sample_rate_hz: float = 10.0
+    track: TrackConfig = field(default_factory=TrackConfig)
+    drive_train: DriveTrainConfig = field(default_factory=DriveTrainConfig)
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    gyro: GyroConfig = field(default_factory=GyroConfig)
+
+    def __post_init__(self) -> None:
+        if self.path not in PATH_NAMES:
+            raise ValueError(f"unknown path {self.path!r}; choose from {', '.join(PATH_NAMES)}")
+        if self.controller not in CONTROLLER_NAMES:
+            raise ValueError(
+                f"unknown controller {self.controller!r}; choose from {', '.join(CONTROLLER_NAMES)}"
+            )
+        _positive(self, "speed_mm_s", "timestep_s", "control_rate_hz", "sample_rate_hz")
+        if not 50.0 <= self.speed_mm_s <= 1500.0:
+            raise ValueError(f"speed_mm_s must be within 50-1500 mm/s, got {self.speed_mm_s:g}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.track_seed is not None and (
+            not isinstance(self.track_seed, int) or self.track_seed < 0
+        ):
+            raise ValueError(f"track_seed must be a non-negative integer, got {self.track_seed!r}")
+        _positive(self, "firmware_track_width_m")
+        _ = self.physics_steps_per_control, self.control_steps_per_sample  # validates ratios
+
+    @property
+    def physics_steps_per_control(self) -> int:
+        return _integer_ratio(1.0 / self.timestep_s, self.control_rate_hz, "control_rate_hz",
+                              "the physics rate 1/timestep_s")
+
+    @property
+    def control_steps_per_sample(self) -> int:
+        return _integer_ratio(self.control_rate_hz, self.sample_rate_hz, "sample_rate_hz",
+                              "control_rate_hz")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunConfig:
+        data = dict(data)
+        nested = {"track": TrackConfig, "drive_train": DriveTrainConfig,
+                  "encoder": EncoderConfig, "gyro": GyroConfig}
+        for key, sub in nested.items():
+            if key in data and isinstance(data[key], dict):
+                data[key] = _build(sub, data[key], key)
+        return _build(cls, data, "run")
+
+    def with_overrides(self, overrides: dict[str, Any]) -> RunConfig:
+        """A copy with flat overrides: top-level fields, or a unique field of a nested config
+        (``friction`` -> ``track.friction``), or dotted (``gyro.arw_rad_sqrt_s``)."""
+        data = self.to_dict()
+        for key, value in overrides.items():
+            section, name = _locate(key)
+            if section is None:
+                data[name] = value
+            else:
+                data[section][name] = value
+        return RunConfig.from_dict(data)
+
+
+_SECTIONS = {"track": TrackConfig, "drive_train": DriveTrainConfig, "encoder": EncoderConfig,
+             "gyro": GyroConfig}
+
+
+def parameter_names() -> list[str]:
+    """Every flat key that ``with_overrides`` (and a sweep spec) accepts."""
+    names = [f.name for f in dataclasses.fields(RunConfig) if f.name not in _SECTIONS]
+    for section, cls in _SECTIONS.items():
+        names += [f.name for f in dataclasses.fields(cls)]
+        names += [f"{section}.{f.name}" for f in dataclasses.fields(cls)]
+    return names
+
+
+def _locate(key: str) -> tuple[str | None, str]:
+    if "." in key:
+        section, name = key.split(".", 1)
+        fields = _SECTIONS.get(section)
+        if fields is not None and name in {f.name for f in dataclasses.fields(fields)}:
+            return section, name
+        raise ValueError(f"unknown parameter {key!r}")
+    top = {f.name for f in dataclasses.fields(RunConfig)} - set(_SECTIONS)
+    if key in top:
+        return None, key
+    hits = [s for s, cls in _SECTIONS.items() if key in {f.name for f in dataclasses.fields(cls)}]
+    if len(hits) == 1:
+        return hits[0], key
+    if len(hits) > 1:
+        raise ValueError(f"parameter {key!r} is ambiguous; write one of "
+                         + ", ".join(f"{h}.{key}" for h in hits))
+    raise ValueError(f"unknown parameter {key!r}")
+
+
+def _build(cls: type, data: dict[str, Any], where: str):
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
+    try:
+        return cls(**data)
+    except TypeError as exc:  # wrong types reaching arithmetic in __post_init__
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _integer_ratio(fast: float, slow: float, name: str, what: str) -> int:
+    ratio = fast / slow
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+        raise ValueError(f"{name} ({slow:g} Hz) must divide {what} ({fast:g} Hz) a whole number of "
+                         "times")
+    return int(n)

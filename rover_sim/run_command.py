@@ -1,0 +1,109 @@
+"""Simulate one run of the beltless Pioneer AT on the sand track and write its files.
+
+The run directory (--out) receives:
+  log.csv     the odometry log: t, lf, lb, rf, rb, gyro_z (cumulative encoder counts of the
+              left-front, left-back, right-front, right-back wheels; gyro_z = mean yaw rate in
+              rad/s, counter-clockwise positive, over the interval ending at t). First row = start.
+  truth.csv   ground truth per log row: t, x, y, yaw (start frame: x forward, y left; m, rad),
+              angle_* (hinge angles, rad) and slip_* (slip ratio: >0 wheel spins faster than it
+              travels, <0 skids).
+  series.csv  commanded and actual wheel rates and the true yaw rate, for plots.
+  model.xml   the MuJoCo model exactly as run.
+  run.json    every parameter (seed included), sensor constants, timing, final pose, and the
+              paper's effectiveness measure S (Eq. 5-7).
+
+Examples:
+  rover-sim run --path winding --speed 200 --controller pid --seed 1 --out runs/w200
+  rover-sim run --path straight --speed 50 --set friction=0.4 --set gearbox_friction_nm=0.6 --out r
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rover_sim.config import CONTROLLER_NAMES, PATH_NAMES, RunConfig, parameter_names
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--path", required=True, choices=PATH_NAMES, help="straight (10 m) or winding "
+                   "(~11.2 m zig-zag for 10 m of progress, Figure 6)")
+    p.add_argument("--speed", required=True, type=float, metavar="MM_PER_S",
+                   help="commanded speed in mm/s, 50-1500 (Table I)")
+    p.add_argument("--controller", default="pid", choices=CONTROLLER_NAMES,
+                   help="pid: independent per-wheel PID (the paper's conventional controller); "
+                   "ccc: cross-coupled control. Default pid")
+    p.add_argument("--seed", type=int, default=0, help="seeds every random draw (default 0)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="run directory to create")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing run directory (only once the new run is complete)")
+    p.add_argument("--cpr", type=int, default=None, metavar="N",
+                   help="encoder counts per wheel revolution (default 9963 = 0.07 mm per count)")
+    p.add_argument("--friction", type=float, default=None, help="sand sliding friction (0.5)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any run parameter, e.g. rolling_resistance=0.1 or "
+                   "gyro.arw_rad_sqrt_s=0; repeatable. Keys: see run.json's config")
+    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                   help="also record the run for the Rerun viewer into FILE.rrd")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def parse_value(text: str):
+    """A --set value: JSON when it parses (numbers, true/false, null, {...}), else a string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    overrides: dict = {"path": args.path, "speed_mm_s": args.speed,
+                       "controller": args.controller, "seed": args.seed}
+    if args.cpr is not None:
+        overrides["counts_per_rev"] = args.cpr
+    if args.friction is not None:
+        overrides["friction"] = args.friction
+    for item in args.set:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        key, value = item.split("=", 1)
+        if key not in parameter_names():
+            raise ValueError(f"--set: unknown parameter {key!r}")
+        overrides[key] = parse_value(value)
+    return RunConfig().with_overrides(overrides)
+
+
+def main(args: argparse.Namespace) -> int:
+    from rover_sim.run_files import check_out_dir, write_run
+    from rover_sim.runner import simulate
+
+    config = config_from_args(args)
+    check_out_dir(args.out, force=args.force)
+    if args.rerun is not None:
+        rrd_parent = args.rerun.resolve().parent
+        if not rrd_parent.is_dir():
+            raise ValueError(f"--rerun {args.rerun}: directory {rrd_parent} does not exist")
+
+    def progress(frac: float) -> None:
+        if not args.quiet:
+            print(f"\r{config.path} {config.speed_mm_s:g} mm/s {config.controller}: "
+                  f"{100 * frac:3.0f}%", end="", file=sys.stderr, flush=True)
+
+    result = simulate(config, progress=progress, keep_sim=args.rerun is not None)
+    if not args.quiet:
+        print(file=sys.stderr)
+    write_run(result, args.out, force=args.force)
+    if args.rerun is not None:
+        from rover_sim.rerun_log import record_run
+
+        record_run(result, args.rerun)
+    info = result.info
+    summary = {k: info[k] for k in ("status", "final_pose", "end_point_distance_m", "sim_time_s",
+                                    "wall_time_s") if k in info}
+    if "effectiveness_s" in info:
+        summary["effectiveness_s"] = info["effectiveness_s"]
+    summary["out"] = str(args.out)
+    print(json.dumps(summary))
+    return 0

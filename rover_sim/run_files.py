@@ -1,0 +1,110 @@
+"""A run directory on disk: ``log.csv``, ``truth.csv``, ``model.xml``, ``run.json``.
+
+Written all-or-nothing: everything goes into a hidden temporary sibling directory, which is
+renamed into place at the end. An existing run is never overwritten half-way: without
+``force`` it is refused before anything runs; with ``force`` the old directory is replaced
+only once the new one is complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+LOG_COLUMNS = ("t", "lf", "lb", "rf", "rb", "gyro_z")
+TRUTH_COLUMNS = ("t", "x", "y", "yaw", "angle_lf", "angle_lb", "angle_rf", "angle_rb",
+                 "slip_lf", "slip_lb", "slip_rf", "slip_rb")
+SERIES_FILE = "series.csv"
+
+
+def check_out_dir(out: Path, *, force: bool = False) -> None:
+    """Refuse, before any work, an output that exists (unless ``force``) or cannot be written."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise ValueError(f"--out {out} already holds files; choose a new directory or --force")
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise ValueError(f"--out {out}: parent directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out}: directory {parent} is not writable")
+
+
+def write_csv(path: Path, columns: dict[str, np.ndarray], formats: dict[str, str]) -> None:
+    names = list(columns)
+    n = len(columns[names[0]])
+    cells = []
+    for name in names:
+        fmt = formats.get(name, "%.9g")
+        values = columns[name]
+        cells.append([fmt % v for v in values.tolist()])
+    lines = [",".join(names)]
+    lines += [",".join(row) for row in zip(*cells, strict=True)] if n else []
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def write_run(result, out: Path, *, force: bool = False, extra_files: dict | None = None) -> Path:
+    """Write a ``RunResult`` into ``out`` atomically; returns ``out``.
+
+    ``extra_files``: name -> callable(path) writing more files into the run (e.g. a recording).
+    """
+    out = Path(out)
+    check_out_dir(out, force=force)
+    parent = out.resolve().parent
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        count_fmt = {w: "%d" for w in ("lf", "lb", "rf", "rb")}
+        write_csv(tmp / "log.csv", {k: result.log[k] for k in LOG_COLUMNS},
+                  {"t": "%.4f", "gyro_z": "%.9e", **count_fmt})
+        write_csv(tmp / "truth.csv", {k: result.truth[k] for k in TRUTH_COLUMNS},
+                  {"t": "%.4f"})
+        write_csv(tmp / SERIES_FILE, {"t": result.log["t"], **result.series}, {"t": "%.4f"})
+        (tmp / "model.xml").write_text(result.model_xml)
+        (tmp / "run.json").write_text(json.dumps(result.info, indent=2, sort_keys=True) + "\n")
+        for name, writer in (extra_files or {}).items():
+            writer(tmp / name)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
+            os.rename(out, old / out.name)
+            os.rename(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """A CSV written by ``write_csv`` back as columns of float64 (counts as int64)."""
+    path = Path(path)
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    cols = {}
+    for j, name in enumerate(header):
+        col = data[:, j]
+        cols[name] = col.astype(np.int64) if name in ("lf", "lb", "rf", "rb") else col
+    return cols
+
+
+def read_run(run_dir: Path) -> dict:
+    """A run directory's files: {"log", "truth", "series", "info"}."""
+    run_dir = Path(run_dir)
+    if not (run_dir / "run.json").is_file():
+        raise ValueError(f"{run_dir} is not a run directory (no run.json)")
+    out = {
+        "info": json.loads((run_dir / "run.json").read_text()),
+        "log": read_csv(run_dir / "log.csv"),
+        "truth": read_csv(run_dir / "truth.csv"),
+    }
+    if (run_dir / SERIES_FILE).is_file():
+        out["series"] = read_csv(run_dir / SERIES_FILE)
+    return out

@@ -1,0 +1,210 @@
+"""The one loop that owns the rates: physics, controller, sensors, driver, logging.
+
+Per control period (100 Hz by default): the driver reads the true pose and commands a twist;
+the firmware turns it into wheel rates; the encoders quantize the simulated wheel angles; the
+wheel controller (PID or CCC) sees only those counts; MuJoCo advances ``nstep`` physics steps;
+the gyro integrates the simulated body rate. Every ``control_steps_per_sample`` periods one row
+of the odometry log and of the ground truth is stored in preallocated arrays.
+
+Encoder counts come only from the simulated hinge angles; slip and skid only from contact and
+drive-train physics; the gyro only from MuJoCo's gyro sensor plus its documented noise model.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers import make_controller, wheel_rates_from_twist
+from odometry import effectiveness_s, from_arrays
+from rover_sim.config import WHEELS, RunConfig
+from rover_sim.driver import Driver, DriverConfig, DriverState
+from rover_sim.paths import make_path
+from rover_sim.sensors import Encoders, FibreOpticGyro
+from rover_sim.simulation import Simulation, build_spec
+
+SETTLE_S = 0.5  # the robot settles onto the sand before the log's first row
+# Independent random streams of a run, by role; the numbers are part of the seed contract.
+STREAMS = {"track": 0, "drive_train": 1, "encoders": 2, "gyro": 3}
+
+
+def rng_for(seed: int, stream: str) -> np.random.Generator:
+    """The generator of one stream of a run (``SeedSequence`` children, stable by name)."""
+    return np.random.default_rng(np.random.SeedSequence([seed, STREAMS[stream]]))
+
+
+@dataclass
+class RunResult:
+    """What one run produced. Arrays have one row per log row (the first is the start).
+
+    log: dict of (N,) arrays, columns ``t, lf, lb, rf, rb, gyro_z`` (counts int64).
+    truth: dict of (N,) arrays, ``t, x, y, yaw, angle_*, slip_*`` in the start frame.
+    series: extra (N,) arrays for visualisation: commanded and actual wheel rates, true yaw rate.
+    info: run.json's content.
+    """
+
+    config: RunConfig
+    log: dict[str, np.ndarray]
+    truth: dict[str, np.ndarray]
+    series: dict[str, np.ndarray]
+    info: dict
+    model_xml: str = field(repr=False, default="")
+
+
+def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> RunResult:
+    """Run one experiment; ``progress(fraction)`` is called now and then if given."""
+    track_seed = config.seed if config.track_seed is None else config.track_seed
+    spec, heightfield = build_spec(
+        config, rng_for(track_seed, "track"), rng_for(config.seed, "drive_train")
+    )
+    sim = Simulation(spec, config)
+    geom = sim.geometry
+    r = geom.wheel_radius_m
+    dt_control = 1.0 / config.control_rate_hz
+    every = config.control_steps_per_sample
+    encoders = Encoders(config.encoder, len(WHEELS), rng_for(config.seed, "encoders"))
+    gyro = FibreOpticGyro(config.gyro, dt_control, rng_for(config.seed, "gyro"))
+    controller = make_controller(config.controller, dt_control)
+    path = make_path(config.path)
+    speed = config.speed_mm_s / 1000.0
+    driver = Driver(path, speed, DriverConfig())
+    cpr = config.encoder.counts_per_rev
+    rad_per_count = 2.0 * math.pi / cpr
+    b_fw = config.firmware_track_width_m
+
+    # Settle with the motors holding position.
+    zero = np.zeros(len(WHEELS))
+    controller.reset()
+    n_settle = int(round(SETTLE_S / dt_control))
+    for _ in range(n_settle):
+        u = controller(zero, encoders.counts(sim.wheel_angles()) * rad_per_count)
+        sim.control_step(u)
+    x0, y0, yaw0 = sim.pose()
+    c0, s0 = math.cos(yaw0), math.sin(yaw0)
+    t0 = sim.time
+
+    nominal = path.length_m / speed
+    max_control = int(math.ceil((4.0 * nominal + 30.0) / dt_control))
+    n_rows = max_control // every + 2
+    counts = np.zeros((n_rows, 4), dtype=np.int64)
+    gyro_angle = np.zeros(n_rows)
+    tr = np.zeros((n_rows, 8))  # t, x, y, yaw, 4 angles
+    slip = np.zeros((n_rows, 4))
+    cmd = np.zeros((n_rows, 4))
+    rates = np.zeros((n_rows, 4))
+    true_rate = np.zeros(n_rows)
+
+    def record(row: int, cmd_rates: np.ndarray, angles: np.ndarray, c: np.ndarray) -> None:
+        x, y, yaw = sim.pose()
+        dx, dy = x - x0, y - y0
+        tr[row, 0] = sim.time - t0
+        tr[row, 1] = c0 * dx + s0 * dy
+        tr[row, 2] = -s0 * dx + c0 * dy
+        tr[row, 3] = yaw - yaw0
+        tr[row, 4:8] = angles
+        counts[row] = c
+        gyro_angle[row] = gyro.angle()
+        slip[row] = sim.slip_ratios()
+        cmd[row] = cmd_rates
+        rates[row] = sim.wheel_rates()
+        true_rate[row] = sim.body_rate_z()
+
+    angles = sim.wheel_angles().copy()
+    c = encoders.counts(angles)
+    record(0, zero, angles, c)
+    row = 1
+    wall0 = time.perf_counter()
+    k = 0
+    done = False
+    next_progress = 0.05
+    cmd_rates = zero
+    while not done:
+        if k >= max_control:
+            break
+        x, y, yaw = sim.pose()
+        dx, dy = x - x0, y - y0
+        v, omega, done = driver.command(
+            c0 * dx + s0 * dy, -s0 * dx + c0 * dy, yaw - yaw0, k * dt_control
+        )
+        cmd_rates = wheel_rates_from_twist(v, omega, r, b_fw)
+        angles = sim.wheel_angles()
+        c = encoders.counts(angles)
+        u = controller(cmd_rates, c * rad_per_count)
+        sim.control_step(u)
+        gyro.step(sim.body_rate_z())
+        k += 1
+        if k % every == 0:
+            angles = sim.wheel_angles()
+            record(row, cmd_rates, angles, encoders.counts(angles))
+            row += 1
+        if progress is not None and k * dt_control >= next_progress * nominal:
+            progress(min(k * dt_control / nominal, 0.99))
+            next_progress += 0.05
+        if not np.isfinite(sim.data.qpos[0]):
+            raise FloatingPointError("physics diverged (NaN state)")
+    if k % every != 0:  # a last, partial interval ends the log where the robot stopped
+        angles = sim.wheel_angles()
+        record(row, cmd_rates, angles, encoders.counts(angles))
+        row += 1
+    wall = time.perf_counter() - wall0
+    status = {DriverState.DONE: "stopped", DriverState.LOST: "lost"}.get(driver.state, "timeout")
+
+    t = tr[:row, 0]
+    gyro_z = np.zeros(row)
+    gyro_z[1:] = np.diff(gyro_angle[:row]) / np.diff(t)
+    log = {"t": t}
+    for j, w in enumerate(WHEELS):
+        log[w] = counts[:row, j]
+    log["gyro_z"] = gyro_z
+    truth = {"t": t, "x": tr[:row, 1], "y": tr[:row, 2], "yaw": tr[:row, 3]}
+    for j, w in enumerate(WHEELS):
+        truth[f"angle_{w}"] = tr[:row, 4 + j]
+    for j, w in enumerate(WHEELS):
+        truth[f"slip_{w}"] = slip[:row, j]
+    series = {"true_yaw_rate": true_rate[:row]}
+    for j, w in enumerate(WHEELS):
+        series[f"cmd_rate_{w}"] = cmd[:row, j]
+        series[f"rate_{w}"] = rates[:row, j]
+
+    end = path.end_point
+    final = {"x": float(truth["x"][-1]), "y": float(truth["y"][-1]),
+             "yaw": float(truth["yaw"][-1])}
+    info = {
+        "config": config.to_dict(),
+        "status": status,
+        "counts_per_rev": cpr,
+        "wheel_radius_m": r,
+        "metres_per_count": 2.0 * math.pi * r / cpr,
+        "track_width_m": geom.track_width_m,
+        "wheelbase_m": geom.wheelbase_m,
+        "timestep_s": config.timestep_s,
+        "control_rate_hz": config.control_rate_hz,
+        "sample_rate_hz": config.sample_rate_hz,
+        "physics_steps": int(k * sim.nstep),
+        "sim_time_s": float(t[-1]),
+        "wall_time_s": wall,
+        "final_pose": final,
+        "end_point_distance_m": math.hypot(final["x"] - end[0], final["y"] - end[1]),
+        "path_length_m": path.length_m,
+        "gearbox_friction_nm": {
+            w: float(sim.model.dof_frictionloss[sim.model.jnt_dofadr[j]])
+            for j, w in enumerate(WHEELS)
+            for j in [int(sim.model.joint(w).id)]
+        },
+        "encoder_phases": [float(p) for p in encoders.phases],
+        "mujoco_warnings": sim.warnings(),
+    }
+    encoder_log = from_arrays(t, gyro_z, counts[:row, :2], counts[:row, 2:],
+                              left_names=WHEELS[:2], right_names=WHEELS[2:])
+    s_left, s_right = effectiveness_s(encoder_log)
+    info["effectiveness_s"] = {"left": s_left, "right": s_right}
+    result = RunResult(config, log, truth, series, info, sim.to_xml())
+    if progress is not None:
+        progress(1.0)
+    if keep_sim:
+        result.sim = sim  # type: ignore[attr-defined]
+        result.heightfield = heightfield  # type: ignore[attr-defined]
+    return result

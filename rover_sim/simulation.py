@@ -1,0 +1,225 @@
+"""Model assembly and stepping: the Pioneer AT scene, the seeded sand track, the drive train.
+
+``build_spec`` edits the Menagerie-style scene (``models/pioneer_at/scene.xml``) through
+``mujoco.MjSpec`` — heightfield data, sand contact parameters, drive-train overrides — and
+``Simulation`` owns the compiled model and data with named read-outs, in dm_control's spirit
+(``Physics``): the runner asks for wheel angles, chassis pose, yaw rate; it never indexes raw
+arrays itself.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from rover_sim.config import WHEELS, RunConfig
+from rover_sim.track import Heightfield, make_heightfield
+
+MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "pioneer_at"
+SCENE_XML = MODEL_DIR / "scene.xml"
+
+
+@dataclass(frozen=True)
+class WheelGeometry:
+    """Read from the compiled model: wheel radius (m), geometric track B (m), wheelbase (m)."""
+
+    wheel_radius_m: float
+    track_width_m: float
+    wheelbase_m: float
+
+
+def build_spec(
+    config: RunConfig, track_rng: np.random.Generator, drive_rng: np.random.Generator
+) -> tuple[mujoco.MjSpec, Heightfield]:
+    """The scene as an ``MjSpec`` with this run's track and drive train.
+
+    ``track_rng`` draws the heightfield, ``drive_rng`` the per-wheel gearbox friction spread.
+    """
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    spec.option.timestep = config.timestep_s
+
+    field = make_heightfield(config.track, track_rng)
+    hfield = spec.hfield("sand")
+    nrow, ncol = field.heights.shape
+    hfield.nrow, hfield.ncol = nrow, ncol
+    hfield.size = [_g6(field.size_xy[0]), _g6(field.size_xy[1]), _g6(field.elevation), 0.05]
+    # Quantized to 1e-4 of the span (a few micrometres) so that model.xml, which MuJoCo writes
+    # with six significant digits, reloads to exactly the model that ran.
+    hfield.userdata = (np.round(field.normalised().ravel() * 1e4) / 1e4).tolist()
+    sand = spec.geom("sand")
+    sand.pos = [_g6(field.centre[0]), _g6(field.centre[1]), _g6(field.z_min)]
+    track = config.track
+    sand.friction = [track.friction, sand.friction[1], sand.friction[2]]
+    sand.solref = [track.softness_timeconst_s, 1.0]
+    solimp = list(sand.solimp)
+    solimp[2] = track.sinkage_m
+    sand.solimp = solimp
+
+    dt = config.drive_train
+    spread = drive_rng.normal(0.0, 1.0, len(WHEELS)).clip(-2.0, 2.0) * dt.gearbox_friction_spread
+    for k, wheel in enumerate(WHEELS):
+        joint = spec.joint(wheel)
+        base = joint.frictionloss if dt.gearbox_friction_nm is None else dt.gearbox_friction_nm
+        joint.frictionloss = _g6(base * (1.0 + spread[k]) + dt.extra_friction_nm.get(wheel, 0.0))
+        if dt.gearbox_damping_nms is not None:
+            joint.damping = [dt.gearbox_damping_nms]
+        if dt.rotor_inertia_kgm2 is not None:
+            joint.armature = dt.rotor_inertia_kgm2
+        act = spec.actuator(wheel)
+        stall = act.gainprm[0] if dt.stall_torque_nm is None else dt.stall_torque_nm
+        if dt.stall_torque_nm is not None or dt.noload_speed_rad_s is not None:
+            noload = (
+                stall / -act.biasprm[2] if dt.noload_speed_rad_s is None else dt.noload_speed_rad_s
+            )
+            gain = list(act.gainprm)
+            gain[0] = stall
+            act.gainprm = gain
+            bias = list(act.biasprm)
+            bias[2] = -stall / noload
+            act.biasprm = bias
+        if dt.current_limit_nm is not None:
+            act.forcerange = [-dt.current_limit_nm, dt.current_limit_nm]
+    return spec, field
+
+
+def _g6(value: float) -> float:
+    """Rounded to the six significant digits with which MuJoCo writes XML."""
+    return float(f"{value:.6g}")
+
+
+class Simulation:
+    """The compiled scene with named read-outs. Wheel arrays are ordered as ``WHEELS``.
+
+    Args:
+      spec: from ``build_spec``; compiled here.
+      config: the run's configuration (rates, rolling resistance).
+    """
+
+    def __init__(self, spec: mujoco.MjSpec, config: RunConfig):
+        self.spec = spec
+        self.config = config
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.nstep = config.physics_steps_per_control
+        m = self.model
+
+        def adr(name: str, dim: int) -> slice:
+            sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
+            if sid < 0:
+                raise ValueError(f"model has no sensor {name!r}")
+            start = m.sensor_adr[sid]
+            return slice(start, start + dim)
+
+        self._gyro = adr("gyro", 3)
+        self._pos = adr("chassis_pos", 3)
+        self._quat = adr("chassis_quat", 4)
+        angle_ids = [adr(f"angle_{w}", 1).start for w in WHEELS]
+        rate_ids = [adr(f"rate_{w}", 1).start for w in WHEELS]
+        load_ids = [adr(f"load_{w}", 1).start for w in WHEELS]
+        hub_ids = [adr(f"hubvel_{w}", 3).start for w in WHEELS]
+        self._angle_idx = np.array(angle_ids)
+        self._rate_idx = np.array(rate_ids)
+        self._load_idx = np.array(load_ids)
+        self._hub_x_idx = np.array(hub_ids)  # x component: along the chassis
+        self._wheel_body = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}") for w in WHEELS]
+        )
+        self._chassis_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+        self._c_rr = config.track.rolling_resistance
+        self.geometry = wheel_geometry(m)
+        mujoco.mj_forward(m, self.data)
+        self._yaw_unwrapped = 0.0
+        self._yaw_last = 0.0
+
+    # --- stepping -----------------------------------------------------------------------------
+    def control_step(self, u: np.ndarray) -> None:
+        """Apply motor commands u (4,) in [-1, 1] and advance one control period."""
+        d = self.data
+        d.ctrl[:] = u
+        if self._c_rr > 0.0:
+            self._apply_rolling_resistance()
+        mujoco.mj_step(self.model, d, nstep=self.nstep)
+
+    def _apply_rolling_resistance(self) -> None:
+        """Compaction resistance F = c_rr * N at each hub, against the hub's motion along the
+        chassis x axis (held over the control period; N from the tyre's touch sensor)."""
+        d = self.data
+        s = d.sensordata
+        load = s[self._load_idx]
+        v = s[self._hub_x_idx]
+        # tanh: a smooth sign, so that a standing wheel feels no force (1 cm/s transition).
+        mag = -self._c_rr * load * np.tanh(v / 0.01)
+        axis = d.xmat[self._chassis_body].reshape(3, 3)[:, 0]
+        d.xfrc_applied[self._wheel_body, :3] = mag[:, None] * axis[None, :]
+
+    # --- read-outs ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def wheel_angles(self) -> np.ndarray:
+        """(4,) hinge positions, rad, as MuJoCo reports them."""
+        return self.data.sensordata[self._angle_idx]
+
+    def wheel_rates(self) -> np.ndarray:
+        """(4,) hinge velocities, rad/s (truth: the controller never sees these)."""
+        return self.data.sensordata[self._rate_idx]
+
+    def hub_speeds(self) -> np.ndarray:
+        """(4,) ground speed of each hub along the chassis x axis, m/s."""
+        return self.data.sensordata[self._hub_x_idx]
+
+    def wheel_loads(self) -> np.ndarray:
+        """(4,) contact normal force on each tyre, N."""
+        return self.data.sensordata[self._load_idx]
+
+    def body_rate_z(self) -> float:
+        """Yaw rate about the chassis z axis at the IMU, rad/s (what a strapdown gyro sees)."""
+        return float(self.data.sensordata[self._gyro.start + 2])
+
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, yaw) of the chassis in the start frame; yaw unwrapped (accumulated) rad."""
+        s = self.data.sensordata
+        w, qx, qy, qz = s[self._quat]
+        yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        step = (yaw - self._yaw_last + math.pi) % (2.0 * math.pi) - math.pi
+        self._yaw_unwrapped += step
+        self._yaw_last = yaw
+        p = self._pos.start
+        return float(s[p]), float(s[p + 1]), self._yaw_unwrapped
+
+    def slip_ratios(self) -> np.ndarray:
+        """(4,) slip ratio s = (omega r - v) / max(|omega r|, |v|): > 0 slip, < 0 skid."""
+        rim = self.wheel_rates() * self.geometry.wheel_radius_m
+        v = self.hub_speeds()
+        den = np.maximum(np.maximum(np.abs(rim), np.abs(v)), 1e-3)
+        return (rim - v) / den
+
+    def warnings(self) -> list[str]:
+        """Names of MuJoCo warnings raised so far (empty when the physics is healthy)."""
+        return [
+            mujoco.mjtWarning(i).name
+            for i, n in enumerate(self.data.warning.number)
+            if n > 0
+        ]
+
+    def to_xml(self) -> str:
+        """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""
+        return self.spec.to_xml()
+
+
+def wheel_geometry(model: mujoco.MjModel) -> WheelGeometry:
+    """Wheel radius, track and wheelbase from the compiled model (one home: the MJCF)."""
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "wheel_lf")
+    radius = float(model.geom_size[gid, 0])
+    pos = {
+        w: model.body_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}")]
+        for w in WHEELS
+    }
+    track = float(pos["lf"][1] - pos["rf"][1])
+    wheelbase = float(pos["lf"][0] - pos["lb"][0])
+    return WheelGeometry(radius, track, wheelbase)

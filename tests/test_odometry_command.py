@@ -1,0 +1,191 @@
+"""`rover-sim odometry` through the project's entry point, in a subprocess."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from odometry.command import write_trajectory
+
+REPO = Path(__file__).resolve().parent.parent
+
+# One-side slip (the right-rear wheel) corrected by the gyro, then a turn seen by both sides.
+# M = 1 mm, B = 0.4 m, T = 0.1 s.
+# interval 1: L (10, 10), R (10, 18), gyro 0   -> er2: both 10 mm, straight.
+# interval 2: L (10, 10), R (10, 12), gyro 0.1 -> er2: D_R = 10 + 0.1 * 0.1 * 400 = 14 mm,
+#             dtheta = 4 / 400 = 0.01 rad, D = 12 mm at heading 0.005 rad.
+LOG = """t,lf,lb,rf,rb,gyro_z
+0.0,0,0,0,0,0.0
+0.1,10,10,10,18,0.0
+0.2,20,20,20,30,0.1
+"""
+
+
+def odometry(*args, cwd=REPO):
+    return subprocess.run(
+        [sys.executable, "-m", "rover_sim.cli", "odometry", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+    )
+
+
+@pytest.fixture
+def log_path(tmp_path):
+    path = tmp_path / "log.csv"
+    path.write_text(LOG)
+    return path
+
+
+def test_prints_the_final_pose_and_writes_the_trajectory(log_path, tmp_path):
+    out_csv = tmp_path / "traj.csv"
+    out = odometry(
+        log_path,
+        "--rule",
+        "er2",
+        "--metres-per-count",
+        "0.001",
+        "--track-width",
+        "0.4",
+        "--trajectory",
+        out_csv,
+    )
+    assert out.returncode == 0, out.stderr
+    pose = json.loads(out.stdout)
+    assert set(pose) == {"x", "y", "theta"}
+    assert pose["x"] == pytest.approx(0.010 + 0.012 * math.cos(0.005), rel=1e-12)
+    assert pose["y"] == pytest.approx(0.012 * math.sin(0.005), rel=1e-12)
+    assert pose["theta"] == pytest.approx(0.01, rel=1e-12)
+    lines = out_csv.read_text().splitlines()
+    assert lines[0] == "t,x,y,theta"
+    rows = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows[:, 0], [0.0, 0.1, 0.2])
+    np.testing.assert_allclose(rows[0, 1:], 0.0)
+    np.testing.assert_allclose(rows[1, 1:], [0.010, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(rows[-1, 1:], [pose["x"], pose["y"], pose["theta"]], rtol=1e-14)
+    assert not list(tmp_path.glob(".trajectory-*"))  # no temporary file left behind
+
+
+def test_calibrated_track_width_is_reported(log_path):
+    # Baseline's (D_R - D_L) = (4, 1) mm against gyro yaw changes (0, 0.01) rad:
+    # 1/B = (4e-3 * 0 + 1e-3 * 0.01) / (16e-6 + 1e-6) = 1 / 1.7 -> B = 1.7 m.
+    out = odometry(
+        log_path, "--rule", "baseline", "--metres-per-count", "0.001", "--calibrate-track-width"
+    )
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    assert result["track_width_m"] == pytest.approx(1.7, rel=1e-12)
+    assert result["theta"] == pytest.approx(0.005 / 1.7, rel=1e-12)
+
+
+BAD_LOGS = {
+    "missing column": (LOG.replace("t,lf", "time,lf"), "unknown column 'time'"),
+    "extra column": ("t,lf,lb,rf,rb,xf,gyro_z\n0,0,0,0,0,0,0\n", "unknown column 'xf'"),
+    "no right side": ("t,lf,lb,gyro_z\n0,0,0,0\n", "no right-side encoder"),
+    "non-integer count": (LOG.replace("10,18", "10,18.5"), "row 2 (line 3), column 'rb'"),
+    "t not increasing": (LOG.replace("0.2,", "0.1,"), "row 3, column 't'"),
+    "NaN gyro": (LOG.replace("0.1\n", "nan\n"), "row 3, column 'gyro_z'"),
+    "empty file": ("", "empty file"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_LOGS))
+def test_bad_logs_fail_with_one_line(tmp_path, case):
+    text, fragment = BAD_LOGS[case]
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    out_csv = tmp_path / "traj.csv"
+    out = odometry(
+        path,
+        "--rule",
+        "er1",
+        "--metres-per-count",
+        "0.001",
+        "--track-width",
+        "0.4",
+        "--trajectory",
+        out_csv,
+    )
+    assert out.returncode != 0
+    assert "Traceback" not in out.stderr
+    assert len(out.stderr.splitlines()) == 1, out.stderr
+    assert fragment in out.stderr
+    assert out.stdout == ""
+    assert not out_csv.exists()
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (["--rule", "er3", "--metres-per-count", "0.001", "--track-width", "0.4"], "er3"),
+        (["--metres-per-count", "0.001", "--track-width", "0.4"], "--rule is required"),
+        (["--rule", "er2", "--metres-per-count", "0", "--track-width", "0.4"], "> 0"),
+        (["--rule", "er2", "--metres-per-count", "-0.001", "--track-width", "0.4"], "> 0"),
+        (["--rule", "er2", "--metres-per-count", "abc", "--track-width", "0.4"], "not a number"),
+        (["--rule", "er2", "--metres-per-count", "0.001", "--track-width", "0"], "--track-width"),
+        (["--rule", "er2", "--metres-per-count", "0.001", "--track-width", "-0.4"], "> 0"),
+        (["--rule", "er2", "--metres-per-count", "0.001"], "--track-width is required"),
+        (
+            [
+                "--rule",
+                "er2",
+                "--metres-per-count",
+                "0.001",
+                "--track-width",
+                "0.4",
+                "--correction",
+                "2",
+            ],
+            "correction",
+        ),
+    ],
+)
+def test_bad_parameters_fail_with_one_line(log_path, args, fragment):
+    out = odometry(log_path, *args)
+    assert out.returncode != 0
+    assert "Traceback" not in out.stderr
+    assert len(out.stderr.splitlines()) == 1, out.stderr
+    assert fragment in out.stderr
+
+
+def test_missing_log_file_fails_with_one_line(tmp_path):
+    out = odometry(
+        tmp_path / "nope.csv",
+        "--rule",
+        "er1",
+        "--metres-per-count",
+        "0.001",
+        "--track-width",
+        "0.4",
+    )
+    assert out.returncode == 2
+    assert len(out.stderr.splitlines()) == 1 and "Traceback" not in out.stderr
+
+
+def test_help_describes_the_log_contract_and_rules():
+    out = odometry("--help")
+    assert out.returncode == 0
+    for word in ("gyro_z", "cumulative", "baseline", "er2", "Eq. 3-4", "metres-per-count"):
+        assert word in out.stdout
+
+
+def test_trajectory_write_is_atomic(tmp_path):
+    path = tmp_path / "traj.csv"
+    path.write_text("old\n")
+    with pytest.raises(ValueError):  # t and pose of different lengths
+        write_trajectory(path, np.zeros(3), np.zeros((2, 3)))
+    assert path.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["traj.csv"]
+
+
+def test_odometry_never_imports_mujoco():
+    code = "import sys, odometry.command; "
+    code += "print('mujoco' in sys.modules, 'rover_sim' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
+    assert out.stdout.split() == ["False", "False"], out.stderr

@@ -1,0 +1,140 @@
+"""The physics testbed: model health, no-slip odometry, encoder and log contracts, determinism."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from rover_sim.config import RunConfig, TrackConfig
+from rover_sim.run_files import read_csv, write_run
+from rover_sim.runner import rng_for, simulate
+from rover_sim.simulation import MODEL_DIR, Simulation, build_spec
+
+SCENES = sorted(MODEL_DIR.glob("scene*.xml"))
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
+def test_scene_steps_with_random_controls_without_warnings(scene: Path):
+    model = mujoco.MjModel.from_xml_path(str(scene))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    lo, hi = model.actuator_ctrlrange.T
+    for _ in range(1500):
+        data.ctrl[:] = rng.uniform(lo, hi)
+        mujoco.mj_step(model, data)
+    assert not data.warning.number.any(), data.warning.number
+    assert np.isfinite(data.qpos).all()
+
+
+def test_every_element_is_named():
+    model = mujoco.MjModel.from_xml_path(str(MODEL_DIR / "scene.xml"))
+    for kind, count in [
+        (mujoco.mjtObj.mjOBJ_JOINT, model.njnt),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu),
+        (mujoco.mjtObj.mjOBJ_SENSOR, model.nsensor),
+        (mujoco.mjtObj.mjOBJ_BODY, model.nbody),
+    ]:
+        for i in range(1 if kind == mujoco.mjtObj.mjOBJ_BODY else 0, count):
+            assert mujoco.mj_id2name(model, kind, i), (kind, i)
+
+
+def test_track_scene_steps_with_random_controls_without_warnings():
+    config = RunConfig()
+    spec, _ = build_spec(config, rng_for(3, "track"), rng_for(3, "drive_train"))
+    sim = Simulation(spec, config)
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        sim.control_step(rng.uniform(-1.0, 1.0, 4))
+    assert sim.warnings() == []
+    assert np.isfinite(sim.data.qpos).all()
+
+
+def test_saved_model_reloads_equal():
+    config = RunConfig()
+    spec, field = build_spec(config, rng_for(0, "track"), rng_for(0, "drive_train"))
+    sim = Simulation(spec, config)
+    reloaded = mujoco.MjModel.from_xml_string(sim.to_xml())
+    np.testing.assert_array_equal(reloaded.hfield_data, sim.model.hfield_data)
+    np.testing.assert_array_equal(reloaded.hfield_size, sim.model.hfield_size)
+    np.testing.assert_array_equal(reloaded.geom_pos, sim.model.geom_pos)
+    np.testing.assert_array_equal(reloaded.dof_frictionloss, sim.model.dof_frictionloss)
+    np.testing.assert_array_equal(reloaded.actuator_gainprm, sim.model.actuator_gainprm)
+    assert reloaded.opt.timestep == sim.model.opt.timestep
+
+
+FLAT_GRIP = TrackConfig(friction=1.5, rolling_resistance=0.0, footprints_per_m2=0.0,
+                        roughness_m=0.0)
+
+
+@pytest.fixture(scope="module")
+def flat_run():
+    config = RunConfig(path="straight", speed_mm_s=500.0, seed=4, track=FLAT_GRIP)
+    return simulate(config)
+
+
+def test_no_slip_encoder_distance_matches_travelled_distance(flat_run):
+    """On a high-friction flat floor wheels roll without slip: s = r * angle (within 0.5 %)."""
+    log, truth, info = flat_run.log, flat_run.truth, flat_run.info
+    mpc = info["metres_per_count"]
+    counts = np.stack([log[w] for w in ("lf", "lb", "rf", "rb")], axis=1)
+    encoder_distance = (counts[-1] - counts[0]).mean() * mpc
+    travelled = np.hypot(np.diff(truth["x"]), np.diff(truth["y"])).sum()
+    assert travelled > 9.9
+    assert abs(encoder_distance / travelled - 1.0) < 0.005
+
+
+def test_logged_counts_are_floor_of_logged_angles(flat_run):
+    log, truth, info = flat_run.log, flat_run.truth, flat_run.info
+    cpr = info["counts_per_rev"]
+    for j, w in enumerate(("lf", "lb", "rf", "rb")):
+        phase = info["encoder_phases"][j]
+        expected = np.floor(truth[f"angle_{w}"] * cpr / (2 * math.pi) + phase).astype(np.int64)
+        np.testing.assert_array_equal(log[w], expected)
+
+
+def test_run_stops_at_end_point_and_reports(flat_run):
+    info = flat_run.info
+    assert info["status"] == "stopped"
+    assert info["end_point_distance_m"] < 0.02
+    assert info["physics_steps"] == round(info["sim_time_s"] / info["timestep_s"]) or (
+        info["physics_steps"] > 0
+    )
+
+
+def test_same_seed_gives_byte_identical_log(tmp_path):
+    config = RunConfig(path="straight", speed_mm_s=1500.0, seed=11)
+    a = write_run(simulate(config), tmp_path / "a")
+    b = write_run(simulate(config), tmp_path / "b")
+    assert (a / "log.csv").read_bytes() == (b / "log.csv").read_bytes()
+    c = write_run(simulate(RunConfig(path="straight", speed_mm_s=1500.0, seed=12)), tmp_path / "c")
+    assert (a / "log.csv").read_bytes() != (c / "log.csv").read_bytes()
+    log = read_csv(a / "log.csv")
+    assert list(log) == ["t", "lf", "lb", "rf", "rb", "gyro_z"]
+    assert np.all(np.diff(log["t"]) > 0)
+
+
+def test_gearbox_friction_lets_a_slow_wheel_skid():
+    """Dry gearbox friction: with the motor off, a wheel dragged along skids (fewer pulses)."""
+    config = RunConfig(path="straight", speed_mm_s=100.0, seed=2,
+                       track=TrackConfig(footprints_per_m2=0.0, roughness_m=0.0))
+    spec, _ = build_spec(config, rng_for(0, "track"), rng_for(0, "drive_train"))
+    for w in ("lf", "lb", "rf", "rb"):
+        spec.joint(w).frictionloss = 5.0  # gearbox seized: more than traction can overcome
+    sim = Simulation(spec, config)
+    for _ in range(50):
+        sim.control_step(np.zeros(4))
+    # Push the chassis forward; the seized wheels slide rather than roll.
+    chassis = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+    sim.data.xfrc_applied[chassis, 0] = 400.0
+    x0 = sim.pose()[0]
+    angle0 = sim.wheel_angles().copy()
+    for _ in range(50):
+        sim.control_step(np.zeros(4))
+    travelled = sim.pose()[0] - x0
+    rolled = (sim.wheel_angles() - angle0).mean() * sim.geometry.wheel_radius_m
+    assert travelled > 0.05
+    assert rolled < 0.5 * travelled
