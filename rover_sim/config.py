@@ -52,8 +52,11 @@ class TrackConfig:
         opposing its motion, proportional to that wheel's contact normal force, so the drive must
         supply thrust through the (slipping) contact, as in terramechanics.
       softness_timeconst_s: MuJoCo contact solref time constant; larger = softer sand, more sinkage.
-      sinkage_m: solimp transition width: the depth over which the contact stiffens (wheels sink
-        a few millimetres into the 3 cm sand layer).
+      sinkage_m: solimp transition width: the depth over which the contact stiffens from
+        ``impedance_min`` to 0.95 (sand compacts under the tyre: a pressure-sinkage curve).
+      impedance_min: solimp d0, the contact's impedance at first touch; low = soft loose sand.
+        With 0.9 / 5 mm the wheels rest 0.1 mm deep (a hard floor); with 0.1 / 20 mm 5.5 mm deep
+        and with 0.05 / 30 mm 8 mm deep (a tyre in loose sand sinks 5-15 mm).
       footprints_per_m2, footprint_depth_m, footprint_length_m, footprint_width_m: the footstep
         depressions of Figure 5 (adult shoe print ~28 x 11 cm, 1-3 cm deep in loose sand).
       roughness_m, roughness_length_m: RMS height and correlation length of small irregularities
@@ -68,6 +71,7 @@ class TrackConfig:
     rolling_resistance: float = 0.06
     softness_timeconst_s: float = 0.02
     sinkage_m: float = 0.005
+    impedance_min: float = 0.9
     footprints_per_m2: float = 1.5
     footprint_depth_m: float = 0.02
     footprint_length_m: float = 0.28
@@ -77,11 +81,13 @@ class TrackConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "length_m", "width_m", "cell_m", "friction", "softness_timeconst_s",
-                  "sinkage_m", "footprint_length_m", "footprint_width_m", "roughness_length_m")
+                  "sinkage_m", "impedance_min", "footprint_length_m", "footprint_width_m", "roughness_length_m")
         _non_negative(self, "start_margin_m", "rolling_resistance", "footprints_per_m2",
                       "footprint_depth_m", "roughness_m")
         if self.start_margin_m + 10.0 > self.length_m:
             raise ValueError("length_m must leave room for the 10 m path after start_margin_m")
+        if not self.impedance_min < 0.95:
+            raise ValueError(f"impedance_min must be below 0.95, got {self.impedance_min}")
         if self.cell_m > 0.5:
             raise ValueError(f"cell_m must be at most 0.5 m, got {self.cell_m}")
 
@@ -142,6 +148,12 @@ class RunConfig:
         set) the track surface.
       track_seed: seeds the track surface alone; None = the run's seed. Fixing it keeps one
         track (the paper's sand bed) across runs that differ only in sensor noise.
+      controller_bandwidth_rad_s: natural frequency of each wheel's closed position loop, rad/s;
+        the PID and CCC gains are designed for it on the model's drive train
+        (``controllers.tuning``), stable with margin from ~4 to ~16 rad/s at 100 Hz.
+      controller_integral_ratio: the wheel loop's real (integral) pole as a fraction of its
+        bandwidth (alpha of ``controllers.tuning.place_pid_gains``): smaller = less integral action.
+      coupling_ratio: CCC coupling loops' bandwidth as a fraction of the wheel loop's.
       firmware_track_width_m: the track width the robot's firmware uses to turn a commanded
         twist (v, yaw rate) into wheel speeds. Skid-steer firmware is calibrated for turning:
         the geometric 0.394 m divided by the steering efficiency 0.7 (Mandow et al. 2007).
@@ -155,8 +167,11 @@ class RunConfig:
     controller: str = "pid"
     seed: int = 0
     track_seed: int | None = None
+    controller_bandwidth_rad_s: float = 8.0
+    controller_integral_ratio: float = 0.5
+    coupling_ratio: float = 0.5
     firmware_track_width_m: float = 0.56
-    timestep_s: float = 0.002
+    timestep_s: float = 0.0025
     control_rate_hz: float = 100.0
     sample_rate_hz: float = 10.0
     track: TrackConfig = field(default_factory=TrackConfig)
@@ -180,7 +195,8 @@ class RunConfig:
             not isinstance(self.track_seed, int) or self.track_seed < 0
         ):
             raise ValueError(f"track_seed must be a non-negative integer, got {self.track_seed!r}")
-        _positive(self, "firmware_track_width_m")
+        _positive(self, "firmware_track_width_m", "controller_bandwidth_rad_s", "coupling_ratio",
+                  "controller_integral_ratio")
         _ = self.physics_steps_per_control, self.control_steps_per_sample  # validates ratios
 
     @property

@@ -19,12 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers import make_controller, wheel_rates_from_twist
+from controllers.plant import WheelPlant
+from controllers.tuning import design_ccc_gains, design_pid_gains
 from odometry import effectiveness_s, from_arrays
 from rover_sim.config import WHEELS, RunConfig
 from rover_sim.driver import Driver, DriverConfig, DriverState
 from rover_sim.paths import make_path
 from rover_sim.sensors import Encoders, FibreOpticGyro
-from rover_sim.simulation import Simulation, build_spec
+from rover_sim.simulation import Simulation, build_spec, wheel_plant
 
 SETTLE_S = 0.5  # the robot settles onto the sand before the log's first row
 # Independent random streams of a run, by role; the numbers are part of the seed contract.
@@ -36,13 +38,26 @@ def rng_for(seed: int, stream: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, STREAMS[stream]]))
 
 
+def design_gains(config: RunConfig, plant: WheelPlant):
+    """The controller's gains for the run's bandwidth, designed on the model's drive train."""
+    dt = 1.0 / config.control_rate_hz
+    if config.controller == "ccc":
+        return design_ccc_gains(plant, dt, bandwidth=config.controller_bandwidth_rad_s,
+                                alpha=config.controller_integral_ratio,
+                                coupling_ratio=config.coupling_ratio)
+    return design_pid_gains(plant, dt, bandwidth=config.controller_bandwidth_rad_s,
+                            alpha=config.controller_integral_ratio)
+
+
 @dataclass
 class RunResult:
     """What one run produced. Arrays have one row per log row (the first is the start).
 
     log: dict of (N,) arrays, columns ``t, lf, lb, rf, rb, gyro_z`` (counts int64).
     truth: dict of (N,) arrays, ``t, x, y, yaw, angle_*, slip_*`` in the start frame.
-    series: extra (N,) arrays for visualisation: commanded and actual wheel rates, true yaw rate.
+    series: extra (N,) arrays for visualisation: commanded (``cmd_rate_*``) and actual
+      (``rate_*``) wheel rates in rad/s, the true yaw rate, and the chassis pose in the world
+      frame (``chassis_px, py, pz`` m; ``chassis_qw, qx, qy, qz``).
     info: run.json's content.
     """
 
@@ -67,7 +82,9 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     every = config.control_steps_per_sample
     encoders = Encoders(config.encoder, len(WHEELS), rng_for(config.seed, "encoders"))
     gyro = FibreOpticGyro(config.gyro, dt_control, rng_for(config.seed, "gyro"))
-    controller = make_controller(config.controller, dt_control)
+    controller = make_controller(config.controller, dt_control,
+                                 gains=design_gains(config, wheel_plant(sim.model)),
+                                 plant=wheel_plant(sim.model))
     path = make_path(config.path)
     speed = config.speed_mm_s / 1000.0
     driver = Driver(path, speed, DriverConfig())
@@ -96,6 +113,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     cmd = np.zeros((n_rows, 4))
     rates = np.zeros((n_rows, 4))
     true_rate = np.zeros(n_rows)
+    world = np.zeros((n_rows, 7))  # chassis position (3) and quaternion w, x, y, z (4), world
 
     def record(row: int, cmd_rates: np.ndarray, angles: np.ndarray, c: np.ndarray) -> None:
         x, y, yaw = sim.pose()
@@ -111,6 +129,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         cmd[row] = cmd_rates
         rates[row] = sim.wheel_rates()
         true_rate[row] = sim.body_rate_z()
+        world[row] = sim.chassis_world_pose()
 
     angles = sim.wheel_angles().copy()
     c = encoders.counts(angles)
@@ -165,6 +184,8 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     for j, w in enumerate(WHEELS):
         truth[f"slip_{w}"] = slip[:row, j]
     series = {"true_yaw_rate": true_rate[:row]}
+    for j, name in enumerate(("px", "py", "pz", "qw", "qx", "qy", "qz")):
+        series[f"chassis_{name}"] = world[:row, j]
     for j, w in enumerate(WHEELS):
         series[f"cmd_rate_{w}"] = cmd[:row, j]
         series[f"rate_{w}"] = rates[:row, j]
@@ -189,6 +210,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         "final_pose": final,
         "end_point_distance_m": math.hypot(final["x"] - end[0], final["y"] - end[1]),
         "path_length_m": path.length_m,
+        "start_pose_world": {"x": x0, "y": y0, "yaw": yaw0},
         "gearbox_friction_nm": {
             w: float(sim.model.dof_frictionloss[sim.model.jnt_dofadr[j]])
             for j, w in enumerate(WHEELS)

@@ -16,6 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from controllers.plant import WheelPlant
 from rover_sim.config import WHEELS, RunConfig
 from rover_sim.track import Heightfield, make_heightfield
 
@@ -56,7 +57,7 @@ def build_spec(
     sand.friction = [track.friction, sand.friction[1], sand.friction[2]]
     sand.solref = [track.softness_timeconst_s, 1.0]
     solimp = list(sand.solimp)
-    solimp[2] = track.sinkage_m
+    solimp[0], solimp[1], solimp[2] = track.impedance_min, 0.95, track.sinkage_m
     sand.solimp = solimp
 
     dt = config.drive_train
@@ -192,6 +193,11 @@ class Simulation:
         p = self._pos.start
         return float(s[p]), float(s[p + 1]), self._yaw_unwrapped
 
+    def chassis_world_pose(self) -> np.ndarray:
+        """(7,) chassis (IMU site) position (m) and quaternion (w, x, y, z) in the world frame."""
+        s = self.data.sensordata
+        return np.concatenate([s[self._pos], s[self._quat]])
+
     def slip_ratios(self) -> np.ndarray:
         """(4,) slip ratio s = (omega r - v) / max(|omega r|, |v|): > 0 slip, < 0 skid."""
         rim = self.wheel_rates() * self.geometry.wheel_radius_m
@@ -210,6 +216,28 @@ class Simulation:
     def to_xml(self) -> str:
         """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""
         return self.spec.to_xml()
+
+
+def wheel_plant(model: mujoco.MjModel, wheel: str = "lf") -> WheelPlant:
+    """The drive train of one wheel as the controllers' design model, read from the model."""
+    jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, wheel)
+    dof = model.jnt_dofadr[jid]
+    aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, wheel)
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"wheel_{wheel}")
+    bid = model.geom_bodyid[gid]
+    stall = float(model.actuator_gainprm[aid, 0])
+    root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+    return WheelPlant(
+        stall_torque=stall,
+        no_load_speed=stall / -float(model.actuator_biasprm[aid, 2]),
+        current_limit_torque=float(model.actuator_forcerange[aid, 1]),
+        coulomb_friction=float(model.dof_frictionloss[dof]),
+        viscous_friction=float(model.dof_damping[dof]),
+        rotor_inertia=float(model.dof_armature[dof]),
+        wheel_inertia=float(model.body_inertia[bid].max()),
+        vehicle_mass=float(model.body_subtreemass[root]),
+        wheel_radius=float(model.geom_size[gid, 0]),
+    )
 
 
 def wheel_geometry(model: mujoco.MjModel) -> WheelGeometry:

@@ -21,7 +21,7 @@
               material="tyre" contype="1" conaffinity="0" condim="3" group="3"/>
         <!-- Brushed DC motor + gearbox at the wheel shaft, normalized voltage u in [-1, 1]:
              tau = tau_stall * u - (tau_stall / omega_noload) * omega, |tau| <= current limit. -->
-        <general gaintype="fixed" biastype="affine" gainprm="10" biasprm="0 0 -0.5556"
+        <general gaintype="fixed" biastype="affine" gainprm="10" biasprm="0 0 -0.555556"
                  ctrlrange="-1 1" forcerange="-6 6"/>
       </default>
       <default class="tyre">

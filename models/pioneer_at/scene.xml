@@ -9,9 +9,9 @@
 <mujoco model="pioneer_at sand track">
   <include file="pioneer_at.xml"/>
 
-  <!-- 2 ms physics step; the controller runs at an integer multiple of it (rover_sim/config.py).
+  <!-- 2.5 ms physics step; the controller runs at an integer multiple of it (rover_sim/config.py).
        Elliptic friction cones with impratio 10 make the sand's friction close to Coulomb's. -->
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="0.0025" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <statistic center="5 0 0.2" extent="6"/>
 
