@@ -1,0 +1,325 @@
+"""A ``dm_env.Environment`` over the sand-track testbed, for training and testing controllers.
+
+The agent is the wheel controller: each step it sends four normalized motor voltages
+(lf, lb, rf, rb in [-1, 1], what ``Simulation.control_step`` takes) and sees what the robot's
+onboard computer sees: cumulative encoder counts and the fibre-optic gyro's mean yaw rate over the
+last control period. The true pose is an optional, privileged observation.
+
+An episode is one run of ``rover_sim.runner.simulate`` without its driver and controller: the same
+model, the same seeded random streams (``rng_for(seed, "track" | "drive_train" | "encoders" |
+"gyro")``), the same sensor models, the same ``SETTLE_S`` settling period. So an episode with seed
+``s`` has the track, gearbox spread, encoder phases and gyro noise of ``simulate`` with seed ``s``.
+
+Seeds: episode k (counting from 0) of an environment uses ``config.seed + k``;
+``reset(seed=s)`` runs seed ``s`` instead and the episodes after it continue with s + 1, s + 2, ...
+
+Rewards: progress in metres during the step. ``RoverEnv`` rewards progress along the start
+frame's x axis (the track's length); the registered tasks (``load("straight")``,
+``load("winding")``) reward progress in arc length along the paper's reference path
+(``rover_sim.paths.make_path(name).closest_arc_length``). Wrap the environment for any other
+reward.
+
+    env = load("winding", include_true_pose=True)
+    timestep = env.reset()
+    while not timestep.last():
+        timestep = env.step(my_controller(timestep.observation))
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from collections.abc import Callable
+
+import dm_env
+import mujoco
+import numpy as np
+from dm_env import specs
+
+from rover_sim.config import PATH_NAMES, WHEELS, RunConfig
+from rover_sim.paths import Path, make_path
+from rover_sim.runner import SETTLE_S, rng_for
+from rover_sim.sensors import Encoders, FibreOpticGyro
+from rover_sim.simulation import Simulation, build_spec
+from rover_sim.track import Heightfield
+
+_TWO_PI = 2.0 * math.pi
+# MuJoCo's signs of a diverged simulation (it resets the state itself after BADQPOS / BADQVEL).
+_DIVERGENCE_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+class RoverEnv(dm_env.Environment):
+    """The beltless Pioneer AT on the seeded sand track, stepped at the control rate.
+
+    Args:
+      config: the run configuration (rates, track, drive train, sensors, seed); default
+        ``RunConfig()``. ``config.path`` matters only with ``reward_along_path``.
+      include_true_pose: add the privileged ``true_pose`` observation.
+      episode_seconds: episode length after settling, s; the step that reaches it is a
+        truncation (discount 1). ``math.inf`` for no limit.
+      reward_along_path: reward arc-length progress along ``config.path`` instead of progress
+        along x.
+
+    Observations (``collections.OrderedDict``):
+      encoder_counts: (4,) int64, cumulative counts of lf, lb, rf, rb,
+        ``floor(angle * CPR / (2 pi) + phase)`` of the simulated hinge angles (``Encoders``).
+      gyro_z: () float64, mean yaw rate over the last control period, rad/s: the difference of the
+        gyro's quantized integrated angle divided by the control period (0 on the first step).
+      true_pose: (3,) float64, x, y (m) and unwrapped yaw (rad) of the chassis in the start frame
+        (the pose after settling), only with ``include_true_pose``.
+
+    Episodes end with a termination (discount 0) when the physics diverges (non-finite state or
+    MuJoCo's BADQPOS / BADQVEL / BADQACC warning; the observation is then the last valid one and
+    the reward 0) or when the chassis leaves the sand (|y| > track half-width, or x beyond the
+    heightfield's ends, world frame). A ``step`` after the last timestep starts a new episode,
+    as does a ``step`` before the first ``reset`` (dm_control's convention).
+    """
+
+    def __init__(
+        self,
+        config: RunConfig | None = None,
+        *,
+        include_true_pose: bool = False,
+        episode_seconds: float = 60.0,
+        reward_along_path: bool = False,
+    ) -> None:
+        config = RunConfig() if config is None else config
+        if not isinstance(config, RunConfig):
+            raise ValueError(f"config must be a RunConfig, got {type(config).__name__}")
+        if not (isinstance(episode_seconds, int | float) and episode_seconds > 0.0):
+            raise ValueError(f"episode_seconds must be a positive number, got {episode_seconds!r}")
+        self._config = config
+        self._include_true_pose = bool(include_true_pose)
+        self._dt = 1.0 / config.control_rate_hz
+        # Steps per episode; a tolerance so that 1.0 s at 100 Hz is exactly 100 steps.
+        self._step_limit = (
+            math.inf
+            if math.isinf(episode_seconds)
+            else max(1, math.ceil(episode_seconds / self._dt - 1e-9))
+        )
+        self._path: Path | None = make_path(config.path) if reward_along_path else None
+        self._next_seed = config.seed
+        self._seed: int | None = None
+        self._sim: Simulation | None = None
+        self._heightfield: Heightfield | None = None
+        self._reset_next_step = True
+
+        self._action_spec = specs.BoundedArray(
+            (len(WHEELS),), np.float64, -1.0, 1.0, name="wheel_commands"
+        )
+        obs = collections.OrderedDict(
+            encoder_counts=specs.Array((len(WHEELS),), np.int64, name="encoder_counts"),
+            gyro_z=specs.Array((), np.float64, name="gyro_z"),
+        )
+        if self._include_true_pose:
+            obs["true_pose"] = specs.Array((3,), np.float64, name="true_pose")
+        self._observation_spec = obs
+        self._reward_spec = specs.Array((), np.float64, name="reward")
+
+    # --- dm_env.Environment ---------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None) -> dm_env.TimeStep:
+        """Build a fresh simulation for the next seed (or ``seed``), settle it, return FIRST."""
+        if seed is None:
+            seed = self._next_seed
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        seed = int(seed)
+        self._seed, self._next_seed = seed, seed + 1
+        config = self._config
+        track_seed = seed if config.track_seed is None else config.track_seed
+        spec, self._heightfield = build_spec(
+            config, rng_for(track_seed, "track"), rng_for(seed, "drive_train")
+        )
+        sim = Simulation(spec, config)
+        self._sim = sim
+        self._encoders = Encoders(config.encoder, len(WHEELS), rng_for(seed, "encoders"))
+        self._gyro = FibreOpticGyro(config.gyro, self._dt, rng_for(seed, "gyro"))
+
+        # Settle onto the sand with the motors at zero voltage (back-EMF braking only; the gyro
+        # is not yet integrating, as in the runner).
+        zero = np.zeros(len(WHEELS))
+        for _ in range(int(round(SETTLE_S / self._dt))):
+            sim.control_step(zero)
+        x0, y0, yaw0 = sim.pose()
+        self._origin = (x0, y0, yaw0, math.cos(yaw0), math.sin(yaw0))
+        if self._divergence_warning_count() or not self._state_is_finite():
+            raise FloatingPointError(f"physics diverged while settling (seed {seed})")
+
+        self._pose = np.array([0.0, 0.0, 0.0])
+        self._hint: int | None = None
+        self._progress = self._progress_of(self._pose)
+        self._gyro_angle = self._gyro.angle()
+        self._steps = 0
+        self._reset_next_step = False
+        self._observation = self._observe(gyro_z=0.0)
+        return dm_env.restart(self._copy(self._observation))
+
+    def step(self, action) -> dm_env.TimeStep:
+        """Apply ``action`` (4,) in [-1, 1] for one control period; see the class docstring."""
+        if self._reset_next_step:
+            return self.reset()
+        u = self._checked_action(action)
+        sim = self._sim
+        sim.control_step(u)
+        self._steps += 1
+        if self._divergence_warning_count() or not self._state_is_finite():
+            self._reset_next_step = True
+            return dm_env.termination(0.0, self._copy(self._observation))
+
+        self._gyro.step(sim.body_rate_z())
+        angle = self._gyro.angle()
+        gyro_z = (angle - self._gyro_angle) / self._dt
+        self._gyro_angle = angle
+        self._pose = self._start_frame_pose()
+        progress = self._progress_of(self._pose)
+        reward = progress - self._progress
+        self._progress = progress
+        self._observation = self._observe(gyro_z=gyro_z)
+        obs = self._copy(self._observation)
+        if self._off_track():
+            self._reset_next_step = True
+            return dm_env.termination(reward, obs)
+        if self._steps >= self._step_limit:
+            self._reset_next_step = True
+            return dm_env.truncation(reward, obs)
+        return dm_env.transition(reward, obs)
+
+    def action_spec(self) -> specs.BoundedArray:
+        """(4,) float64 normalized motor voltages of lf, lb, rf, rb, in [-1, 1]."""
+        return self._action_spec
+
+    def observation_spec(self) -> collections.OrderedDict[str, specs.Array]:
+        return self._observation_spec
+
+    def reward_spec(self) -> specs.Array:
+        """() float64: progress during the step, m (along x, or arc length along the path)."""
+        return self._reward_spec
+
+    # --- for people who want more ---------------------------------------------------------------
+    @property
+    def physics(self) -> Simulation:
+        """The current episode's ``Simulation`` (model, data, named read-outs)."""
+        if self._sim is None:
+            raise RuntimeError("no episode yet: call reset() first")
+        return self._sim
+
+    @property
+    def config(self) -> RunConfig:
+        return self._config
+
+    @property
+    def episode_seed(self) -> int | None:
+        """Seed of the current episode (None before the first reset)."""
+        return self._seed
+
+    @property
+    def control_timestep(self) -> float:
+        """Duration of one step, s."""
+        return self._dt
+
+    @property
+    def encoder_phases(self) -> np.ndarray:
+        """(4,) the current episode's encoder phases, counts in [0, 1)."""
+        return self._encoders.phases
+
+    # --- internals ------------------------------------------------------------------------------
+    def _checked_action(self, action) -> np.ndarray:
+        n = len(WHEELS)
+        try:
+            u = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"action must be {n} numbers (normalized motor voltage of "
+                f"{', '.join(WHEELS)}), got {action!r}"
+            ) from None
+        if u.shape != (n,):
+            raise ValueError(
+                f"action must have shape ({n},) (wheel commands {', '.join(WHEELS)}), "
+                f"got shape {u.shape}"
+            )
+        if not np.isfinite(u).all():
+            raise ValueError(f"action must be finite, got {u}")
+        bad = (u < -1.0) | (u > 1.0)
+        if bad.any():
+            wheels = ", ".join(f"{w}={v:g}" for w, v, b in zip(WHEELS, u, bad, strict=True) if b)
+            raise ValueError(f"action out of bounds [-1, 1] (normalized motor voltage): {wheels}")
+        return u
+
+    def _observe(self, *, gyro_z: float) -> collections.OrderedDict[str, np.ndarray]:
+        obs = collections.OrderedDict(
+            encoder_counts=self._encoders.counts(self._sim.wheel_angles()),
+            gyro_z=np.float64(gyro_z),
+        )
+        if self._include_true_pose:
+            obs["true_pose"] = self._pose.copy()
+        return obs
+
+    @staticmethod
+    def _copy(obs: collections.OrderedDict) -> collections.OrderedDict:
+        return collections.OrderedDict((k, np.array(v)) for k, v in obs.items())
+
+    def _start_frame_pose(self) -> np.ndarray:
+        x, y, yaw = self._sim.pose()
+        x0, y0, yaw0, c0, s0 = self._origin
+        dx, dy = x - x0, y - y0
+        return np.array([c0 * dx + s0 * dy, -s0 * dx + c0 * dy, yaw - yaw0])
+
+    def _progress_of(self, pose: np.ndarray) -> float:
+        if self._path is None:
+            return float(pose[0])
+        s, self._hint = self._path.closest_arc_length((pose[0], pose[1]), self._hint)
+        return s
+
+    def _divergence_warning_count(self) -> int:
+        w = self._sim.data.warning
+        return int(sum(w[k].number for k in _DIVERGENCE_WARNINGS))
+
+    def _state_is_finite(self) -> bool:
+        d = self._sim.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+
+    def _off_track(self) -> bool:
+        x, y = self._sim.chassis_world_pose()[:2]
+        field = self._heightfield
+        half_width = self._config.track.width_m / 2.0
+        return bool(
+            abs(y - field.centre[1]) > half_width or abs(x - field.centre[0]) > field.size_xy[0]
+        )
+
+
+# --- tasks ----------------------------------------------------------------------------------------
+
+#: Registered tasks, dm_control-suite style: name -> factory(**kwargs) -> RoverEnv.
+ENVIRONMENTS: dict[str, Callable[..., RoverEnv]] = {}
+
+
+def _path_task(name: str) -> Callable[..., RoverEnv]:
+    def factory(config: RunConfig | None = None, **kwargs) -> RoverEnv:
+        config = RunConfig() if config is None else config
+        config = dataclasses.replace(config, path=name)
+        return RoverEnv(config, reward_along_path=True, **kwargs)
+
+    factory.__name__ = name
+    factory.__doc__ = (
+        f"The {name} path of the paper (Section 3): ``config.path`` is set to {name!r} and the "
+        "reward is arc-length progress along it, m. Other keywords go to ``RoverEnv``."
+    )
+    return factory
+
+
+for _name in PATH_NAMES:
+    ENVIRONMENTS[_name] = _path_task(_name)
+
+
+def load(name: str, **kwargs) -> RoverEnv:
+    """The registered task ``name`` ("straight" or "winding"); keywords go to its factory
+    (``config``, ``include_true_pose``, ``episode_seconds``). The name overrides ``config.path``.
+    """
+    if name not in ENVIRONMENTS:
+        raise ValueError(f"unknown task {name!r}; choose one of: {', '.join(ENVIRONMENTS)}")
+    return ENVIRONMENTS[name](**kwargs)
