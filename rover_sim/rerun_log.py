@@ -1,0 +1,442 @@
+"""A run as a Rerun recording (.rrd): the one module of the project that imports rerun.
+
+What ``record_run`` writes (application id ``rover_sim``, timeline ``time`` in seconds from the
+log's first row):
+
+  world                        view coordinates: right-handed, z up (MuJoCo's world frame)
+  world/track                  the sand heightfield as a triangle mesh (static)
+  world/chassis                chassis (IMU site) pose over time; a 0.5 x 0.3 x 0.18 m box
+  world/chassis/wheel_<w>      each wheel's hub position and spin (its hinge angle) over time;
+                               a cylinder (the tyre)
+  world/chassis/wheel_<w>/hub  a flat box across the hub, so that the spin shows
+  world/paths/true             the true path (static line strip)
+  world/paths/<rule>           each odometry rule's dead-reckoned path (static), for every rule
+                               of ``experiments.evaluation.RULE_NAMES``
+  counts/<w>                   encoder counts per log interval (one row per interval)
+  slip/<w>                     slip ratio (> 0 spin, < 0 skid)
+  yaw_rate/gyro, yaw_rate/true gyro reading and true body yaw rate, rad/s
+  wheel_rate/<w>/commanded     commanded and actual wheel rates, rad/s
+  wheel_rate/<w>/actual
+
+Time series and poses go in bulk (``send_columns``, one call per entity); static geometry with
+one ``log`` call per entity. A default blueprint (3D view beside the four plot groups) travels
+in the file.
+
+Rule paths use effective track widths calibrated against the gyro on the run's own log
+(``experiments.evaluation.calibrate``); where that is not meaningful (a run with little turning,
+or a fit outside 1-4x the geometric track) the track width is the geometric one / 0.7
+(steering efficiency chi ~ 0.7, Mandow et al. 2007).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import uuid
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rover_sim.config import WHEELS
+from rover_sim.track import Heightfield
+
+RERUN_SERIES = "0.41."
+
+
+class RerunUnavailable(ImportError, ValueError):
+    """rerun-sdk is missing or not 0.41.x (a ValueError too: the CLI prints it as one line)."""
+
+
+try:
+    import rerun as rr
+    import rerun.blueprint as rrb
+except ImportError as exc:  # pragma: no cover - depends on the installation
+    raise RerunUnavailable(
+        f"rerun-sdk 0.41.x is needed for recordings ({exc}); pip install 'rerun-sdk==0.41.*'"
+    ) from exc
+if not rr.__version__.startswith(RERUN_SERIES):  # pragma: no cover
+    raise RerunUnavailable(
+        f"rerun-sdk {rr.__version__} is installed; rover_sim.rerun_log needs 0.41.x "
+        f"(pip install 'rerun-sdk==0.41.*')"
+    )
+
+__all__ = ["APPLICATION_ID", "RULE_COLOURS", "RerunUnavailable", "blueprint", "record_run"]
+
+APPLICATION_ID = "rover_sim"
+TIMELINE = "time"
+STEERING_EFFICIENCY = 0.7  # fallback B_eff = B / chi (Mandow et al. 2007: chi ~ 0.69-0.76)
+MIN_TURN_RAD = 0.2  # peak-to-peak gyro heading below this: too little turning to calibrate B
+PATH_LIFT_M = 0.01  # paths drawn this far above the sand so that the mesh does not hide them
+
+RULE_COLOURS = {
+    "true": (30, 200, 60),
+    "baseline": (230, 60, 50),
+    "fewest": (240, 160, 30),
+    "er1": (60, 120, 240),
+    "er2": (170, 70, 220),
+    "gyro-heading": (20, 200, 210),
+}
+WHEEL_COLOURS = {"lf": (230, 60, 50), "lb": (240, 160, 30), "rf": (60, 120, 240),
+                 "rb": (170, 70, 220)}
+SAND_RGB = np.array([217.0, 191.0, 140.0])
+CHASSIS_RGB = (190, 25, 25)
+TYRE_RGB = (30, 30, 30)
+HUB_RGB = (180, 180, 180)
+
+
+@dataclass(frozen=True)
+class RoverShape:
+    """Visual geometry in the chassis (IMU site) frame, metres.
+
+    chassis_centre, chassis_half: (3,) box centre and half-sizes; wheel_pos: (4, 3) hub centres
+    ordered as ``WHEELS``; wheel_radius, wheel_half_width: tyre cylinder.
+    """
+
+    chassis_centre: np.ndarray
+    chassis_half: np.ndarray
+    wheel_pos: np.ndarray
+    wheel_radius: float
+    wheel_half_width: float
+
+
+@dataclass(frozen=True)
+class RunData:
+    """One run's columns, whatever it came from (a ``RunResult`` or a run directory)."""
+
+    log: Mapping[str, np.ndarray]
+    truth: Mapping[str, np.ndarray]
+    series: Mapping[str, np.ndarray]
+    info: Mapping
+    heightfield: Heightfield | None
+    shape: RoverShape
+
+
+def record_run(run, path: str | os.PathLike[str]) -> None:
+    """Write one run as a Rerun recording to ``path`` (.rrd), blueprint included.
+
+    Args:
+      run: a ``RunResult`` (``simulate``'s; its ``heightfield`` is used when it was kept), a run
+        directory, or a dict as ``run_files.read_run`` returns it, optionally with
+        ``"model_xml"`` (the model's text) or ``"run_dir"`` so that the track can be drawn.
+      path: the .rrd file to create (replaced if it exists).
+    Raises:
+      ValueError for a run without the columns a recording needs; OSError if ``path`` cannot
+      be written.
+    """
+    data = load_run_data(run)
+    path = Path(path)
+    if not path.resolve().parent.is_dir():
+        raise OSError(f"cannot write {path}: directory {path.resolve().parent} does not exist")
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
+    try:
+        rec.save(path, default_blueprint=blueprint())
+        rec.send_recording_name(_recording_name(data.info))
+        _log_scene(rec, data)
+        _log_paths(rec, data)
+        _log_series(rec, data)
+        rec.flush()
+    finally:
+        rec.disconnect()  # closes the file (footer written)
+
+
+def _recording_name(info: Mapping) -> str:
+    c = info.get("config") or {}
+    if not c:
+        return "rover_sim run"
+    return (f"{c.get('path', '?')} {c.get('speed_mm_s', 0):g} mm/s {c.get('controller', '')} "
+            f"seed {c.get('seed', '?')}")
+
+
+def blueprint() -> rrb.Blueprint:
+    """The default layout: the 3D scene on the left, the four plot groups on the right."""
+    plots = rrb.Vertical(
+        rrb.TimeSeriesView(origin="/counts", name="Encoder counts per interval"),
+        rrb.TimeSeriesView(origin="/slip", name="Slip ratio"),
+        rrb.TimeSeriesView(origin="/yaw_rate", name="Yaw rate (rad/s): gyro vs true"),
+        rrb.TimeSeriesView(origin="/wheel_rate", name="Wheel rates (rad/s): commanded vs actual"),
+    )
+    scene = rrb.Spatial3DView(origin="/world", name="Sand track")
+    return rrb.Blueprint(rrb.Horizontal(scene, plots, column_shares=[3, 2]),
+                         collapse_panels=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Inputs
+
+
+def load_run_data(run) -> RunData:
+    """Normalise a ``RunResult``, a run directory or a ``read_run`` dict (see ``record_run``)."""
+    model_xml = None
+    heightfield = None
+    if isinstance(run, str | os.PathLike):
+        from rover_sim.run_files import read_run
+
+        run_dir = Path(run)
+        files = read_run(run_dir)
+        log, truth, info = files["log"], files["truth"], files["info"]
+        series = files.get("series", {})
+        model_xml = _read_model(run_dir)
+    elif isinstance(run, Mapping):
+        try:
+            log, truth, info = run["log"], run["truth"], run["info"]
+        except KeyError as exc:
+            raise ValueError(f"a run dict needs 'log', 'truth' and 'info' (no {exc})") from None
+        series = run.get("series") or {}
+        model_xml = run.get("model_xml")
+        if model_xml is None and run.get("run_dir") is not None:
+            model_xml = _read_model(Path(run["run_dir"]))
+        heightfield = run.get("heightfield")
+    else:
+        try:
+            log, truth, series, info = run.log, run.truth, run.series, run.info
+        except AttributeError:
+            raise ValueError(f"cannot record a {type(run).__name__}: expected a RunResult, "
+                             "a run directory or a read_run dict") from None
+        model_xml = getattr(run, "model_xml", None) or None
+        heightfield = getattr(run, "heightfield", None)
+    for name in ("t", *WHEELS, "gyro_z"):
+        if name not in log:
+            raise ValueError(f"the run's log has no column {name!r}")
+    if len(log["t"]) < 2:
+        raise ValueError("the run's log has fewer than two rows: nothing to record")
+    model = None
+    if model_xml:
+        import mujoco
+
+        try:
+            model = mujoco.MjModel.from_xml_string(model_xml)
+        except ValueError as exc:
+            raise ValueError(f"the run's model.xml does not load: {exc}") from None
+    if heightfield is None and model is not None:
+        heightfield = heightfield_from_model(model)
+    shape = _shape_from_model(model) if model is not None else _shape_from_info(info)
+    return RunData(log, truth, series, info, heightfield, shape)
+
+
+def _read_model(run_dir: Path) -> str | None:
+    p = run_dir / "model.xml"
+    return p.read_text() if p.is_file() else None
+
+
+def heightfield_from_model(model) -> Heightfield | None:
+    """The sand surface of a compiled model: data x elevation + the sand geom's z, centred at it."""
+    import mujoco
+
+    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "sand")
+    if gid < 0 or model.nhfield == 0:
+        return None
+    h = int(model.geom_dataid[gid])
+    nrow, ncol = int(model.hfield_nrow[h]), int(model.hfield_ncol[h])
+    adr = int(model.hfield_adr[h])
+    size = model.hfield_size[h]
+    pos = model.geom_pos[gid]
+    data = np.asarray(model.hfield_data[adr:adr + nrow * ncol], dtype=np.float64)
+    heights = data.reshape(nrow, ncol) * float(size[2]) + float(pos[2])
+    return Heightfield(heights=heights, centre=(float(pos[0]), float(pos[1])),
+                       size_xy=(float(size[0]), float(size[1])))
+
+
+def _shape_from_model(model) -> RoverShape:
+    import mujoco
+
+    def idx(kind, name: str) -> int:
+        i = mujoco.mj_name2id(model, kind, name)
+        if i < 0:
+            raise ValueError(f"the run's model has no {name!r}")
+        return i
+
+    site = model.site_pos[idx(mujoco.mjtObj.mjOBJ_SITE, "imu")]
+    box = idx(mujoco.mjtObj.mjOBJ_GEOM, "chassis")
+    wheels = np.array([model.body_pos[idx(mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}")] - site
+                       for w in WHEELS])
+    tyre = model.geom_size[idx(mujoco.mjtObj.mjOBJ_GEOM, "wheel_lf")]
+    return RoverShape(model.geom_pos[box] - site, model.geom_size[box].copy(), wheels,
+                      float(tyre[0]), float(tyre[1]))
+
+
+def _shape_from_info(info: Mapping) -> RoverShape:
+    """Without the model: run.json's wheel geometry and the Pioneer AT's 0.5 x 0.3 x 0.18 m box."""
+    half_b = float(info.get("track_width_m", 0.394)) / 2
+    half_l = float(info.get("wheelbase_m", 0.269)) / 2
+    wheels = np.array([[half_l, half_b, -0.05], [-half_l, half_b, -0.05],
+                       [half_l, -half_b, -0.05], [-half_l, -half_b, -0.05]])
+    return RoverShape(np.array([0.0, 0.0, 0.02]), np.array([0.25, 0.15, 0.09]), wheels,
+                      float(info.get("wheel_radius_m", 0.111)), 0.0375)
+
+
+# ---------------------------------------------------------------------------------------------
+# The 3D scene
+
+
+def track_mesh(field: Heightfield) -> rr.Mesh3D:
+    """The heightfield grid as a mesh: two triangles per cell, shaded darker in the dents."""
+    nrow, ncol = field.heights.shape
+    sx, sy = field.size_xy
+    x = np.linspace(-sx, sx, ncol) + field.centre[0]
+    y = np.linspace(-sy, sy, nrow) + field.centre[1]
+    xx, yy = np.meshgrid(x, y)
+    z = field.heights
+    vertices = np.stack([xx.ravel(), yy.ravel(), z.ravel()], axis=1).astype(np.float32)
+    dzdy, dzdx = np.gradient(z, y, x)
+    normals = np.stack([-dzdx, -dzdy, np.ones_like(z)], axis=-1).reshape(-1, 3)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    i, j = np.meshgrid(np.arange(nrow - 1), np.arange(ncol - 1), indexing="ij")
+    a = (i * ncol + j).ravel()
+    b, c, d = a + 1, a + ncol, a + ncol + 1  # +x, +y, +x+y: counter-clockwise seen from above
+    triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)]).astype(np.uint32)
+    span = max(float(z.max() - z.min()), 1e-6)
+    shade = 0.75 + 0.25 * (z.ravel() - z.min()) / span
+    colours = np.clip(SAND_RGB[None, :] * shade[:, None], 0, 255).astype(np.uint8)
+    return rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
+                     vertex_normals=normals.astype(np.float32), vertex_colors=colours)
+
+
+def _time_column(t: np.ndarray) -> rr.TimeColumn:
+    # Whole nanoseconds, rounded (rerun's float conversion truncates: 0.29 s -> 289999999 ns).
+    return rr.TimeColumn(TIMELINE, duration=np.round(np.asarray(t) * 1e9).astype("timedelta64[ns]"))
+
+
+def _log_scene(rec: rr.RecordingStream, data: RunData) -> None:
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    if data.heightfield is not None:
+        rec.log("world/track", track_mesh(data.heightfield), static=True)
+    s, series = data.shape, data.series
+    n = len(data.log["t"])
+    time = _time_column(data.log["t"])
+    pose_names = [f"chassis_{k}" for k in ("px", "py", "pz", "qx", "qy", "qz", "qw")]
+    if all(k in series for k in pose_names):
+        translation = np.stack([series[k] for k in pose_names[:3]], axis=1)
+        quaternion = np.stack([series[k] for k in pose_names[3:]], axis=1)  # rerun: x, y, z, w
+    else:  # no world pose saved: the planar truth, placed by the start pose
+        xw, yw, yaw = _to_world(data.truth["x"], data.truth["y"], data.info, data.truth["yaw"])
+        z = (data.heightfield.height_at(xw, yw) if data.heightfield is not None
+             else np.zeros(n)) + s.wheel_radius - s.wheel_pos[0, 2]
+        translation = np.stack([xw, yw, z], axis=1)
+        quaternion = np.stack([np.zeros(n), np.zeros(n), np.sin(yaw / 2), np.cos(yaw / 2)], 1)
+    rec.send_columns("world/chassis", indexes=[time],
+                     columns=rr.Transform3D.columns(translation=translation,
+                                                    quaternion=quaternion))
+    rec.log("world/chassis", rr.Boxes3D(centers=[s.chassis_centre], half_sizes=[s.chassis_half],
+                                        colors=[CHASSIS_RGB], fill_mode="solid"), static=True)
+    # A cylinder's axis is z; the wheel axle is y: turn it by -90 degrees about x.
+    axle = rr.RotationAxisAngle(axis=(1.0, 0.0, 0.0), degrees=-90.0)
+    for k, w in enumerate(WHEELS):
+        entity = f"world/chassis/wheel_{w}"
+        angle = np.asarray(data.truth.get(f"angle_{w}", np.zeros(n)), dtype=np.float64)
+        spin = np.zeros((n, 4))
+        spin[:, 1] = np.sin(angle / 2)  # about the hinge axis y (x, y, z, w order)
+        spin[:, 3] = np.cos(angle / 2)
+        rec.send_columns(entity, indexes=[time],
+                         columns=rr.Transform3D.columns(
+                             translation=np.broadcast_to(s.wheel_pos[k], (n, 3)),
+                             quaternion=spin))
+        rec.log(entity, rr.Cylinders3D(lengths=[2 * s.wheel_half_width], radii=[s.wheel_radius],
+                                       rotation_axis_angles=[axle], colors=[TYRE_RGB],
+                                       fill_mode="solid"), static=True)
+        rec.log(f"{entity}/hub", rr.Boxes3D(
+            half_sizes=[(0.72 * s.wheel_radius, s.wheel_half_width + 0.002, 0.01)],
+            colors=[HUB_RGB], fill_mode="solid"), static=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Paths
+
+
+def _to_world(x, y, info: Mapping, yaw=None):
+    """Start-frame x, y (m) and yaw to the world frame by ``info["start_pose_world"]``."""
+    start = info.get("start_pose_world") or {"x": 0.0, "y": 0.0, "yaw": 0.0}
+    c, s = math.cos(start["yaw"]), math.sin(start["yaw"])
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    xw = start["x"] + c * x - s * y
+    yw = start["y"] + s * x + c * y
+    if yaw is None:
+        return xw, yw
+    return xw, yw, np.asarray(yaw, dtype=np.float64) + start["yaw"]
+
+
+def track_widths(log: Mapping[str, np.ndarray], info: Mapping) -> tuple[dict[str, float], bool]:
+    """Effective track widths (m) for the rule paths, and whether they were calibrated.
+
+    Calibrated on the run's own log against the gyro; the geometric track / 0.7 instead when
+    the run turns too little (peak-to-peak gyro heading < 0.2 rad) or the fit is implausible.
+    """
+    from experiments.evaluation import calibrate
+
+    geometric = float(info["track_width_m"])
+    fallback = {"baseline": geometric / STEERING_EFFICIENCY, "er1": geometric / STEERING_EFFICIENCY}
+    t, gyro = np.asarray(log["t"]), np.asarray(log["gyro_z"])
+    heading = np.concatenate([[0.0], np.cumsum(np.diff(t) * gyro[1:])])
+    if np.ptp(heading) < MIN_TURN_RAD:
+        return fallback, False
+    try:
+        fitted = calibrate(log, float(info["metres_per_count"]))
+    except ValueError:
+        return fallback, False
+    if not all(geometric <= b <= 4.0 * geometric for b in fitted.values()):
+        return fallback, False
+    return fitted, True
+
+
+def rule_paths(data: RunData) -> dict[str, np.ndarray]:
+    """Each rule's dead-reckoned path, (M + 1, 3) x, y, theta in the start frame."""
+    from experiments.evaluation import RULE_NAMES, TRACK_WIDTH_OF, encoder_log
+    from odometry import apply_rule, dead_reckon
+
+    widths, _ = track_widths(data.log, data.info)
+    elog = encoder_log(data.log)
+    mpc = float(data.info["metres_per_count"])
+    out = {}
+    for rule in RULE_NAMES:
+        try:
+            out[rule] = dead_reckon(apply_rule(rule, elog, mpc, widths[TRACK_WIDTH_OF[rule]]))
+        except ValueError as exc:  # one rule refusing the log must not lose the recording
+            warnings.warn(f"rule {rule}: {exc}; its path is left out", stacklevel=2)
+    return out
+
+
+def _log_paths(rec: rr.RecordingStream, data: RunData) -> None:
+    paths = {"true": np.stack([data.truth["x"], data.truth["y"]], axis=1)}
+    for rule, pose in rule_paths(data).items():
+        paths[rule] = pose[:, :2]
+    for name, xy in paths.items():
+        xw, yw = _to_world(xy[:, 0], xy[:, 1], data.info)
+        z = (data.heightfield.height_at(xw, yw) if data.heightfield is not None
+             else np.zeros(len(xw))) + PATH_LIFT_M
+        strip = np.stack([xw, yw, z], axis=1).astype(np.float32)
+        colour = RULE_COLOURS.get(name, (200, 200, 200))
+        rec.log(f"world/paths/{name}", rr.LineStrips3D([strip], radii=[0.008], colors=[colour],
+                                                       labels=[name]), static=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Time series
+
+
+def _log_series(rec: rr.RecordingStream, data: RunData) -> None:
+    t = np.asarray(data.log["t"], dtype=np.float64)
+    time = _time_column(t)
+    interval_time = _time_column(t[1:])
+
+    def send(entity: str, values, index: rr.TimeColumn, name: str, colour) -> None:
+        rec.log(entity, rr.SeriesLines(names=[name], colors=[colour], widths=[1.5]), static=True)
+        rec.send_columns(entity, indexes=[index],
+                         columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+
+    for w in WHEELS:
+        colour = WHEEL_COLOURS[w]
+        counts = np.diff(np.asarray(data.log[w], dtype=np.int64))
+        send(f"counts/{w}", counts, interval_time, w, colour)
+        if f"slip_{w}" in data.truth:
+            send(f"slip/{w}", data.truth[f"slip_{w}"], time, w, colour)
+        if f"cmd_rate_{w}" in data.series:
+            light = tuple(int(0.5 * c + 127) for c in colour)
+            send(f"wheel_rate/{w}/commanded", data.series[f"cmd_rate_{w}"], time,
+                 f"{w} commanded", light)
+        if f"rate_{w}" in data.series:
+            send(f"wheel_rate/{w}/actual", data.series[f"rate_{w}"], time, f"{w} actual", colour)
+    send("yaw_rate/gyro", data.log["gyro_z"], time, "gyro", (60, 120, 240))
+    if "true_yaw_rate" in data.series:
+        send("yaw_rate/true", data.series["true_yaw_rate"], time, "true", (30, 200, 60))

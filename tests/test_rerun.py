@@ -1,0 +1,160 @@
+"""The Rerun recording of a run: its entities and row counts, read back from the .rrd file, and
+the `rover-sim view` command (headless: --save, --rrd-only, the errors)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import defaultdict
+
+import numpy as np
+import pytest
+
+rerun = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402
+
+from experiments.evaluation import RULE_NAMES  # noqa: E402
+from rover_sim.config import WHEELS, RunConfig  # noqa: E402
+from rover_sim.rerun_log import (  # noqa: E402
+    APPLICATION_ID,
+    heightfield_from_model,
+    record_run,
+    track_widths,
+)
+from rover_sim.run_files import read_run, write_run  # noqa: E402
+from rover_sim.runner import simulate  # noqa: E402
+
+CONFIG = RunConfig(path="straight", speed_mm_s=1500.0, seed=1)
+
+
+@pytest.fixture(scope="module")
+def result():
+    return simulate(CONFIG, keep_sim=True)
+
+
+@pytest.fixture(scope="module")
+def run_dir(result, tmp_path_factory):
+    return write_run(result, tmp_path_factory.mktemp("runs") / "straight")
+
+
+def temporal_rows(path) -> dict[str, int]:
+    """Entity path -> rows on the timeline; static entities -> -1 if they have no timed rows."""
+    rows: dict[str, int] = defaultdict(int)
+    static: set[str] = set()
+    for chunk in RrdReader(path).stream().to_chunks():
+        if chunk.is_static:
+            static.add(chunk.entity_path)
+        else:
+            assert "time" in chunk.timeline_names
+            rows[chunk.entity_path] += chunk.num_rows
+    return {**{e: -1 for e in static}, **rows}
+
+
+def expected_series(n: int) -> dict[str, int]:
+    out = {"/yaw_rate/gyro": n, "/yaw_rate/true": n, "/world/chassis": n}
+    for w in WHEELS:
+        out[f"/counts/{w}"] = n - 1  # one row per interval
+        out[f"/slip/{w}"] = n
+        out[f"/wheel_rate/{w}/commanded"] = n
+        out[f"/wheel_rate/{w}/actual"] = n
+        out[f"/world/chassis/wheel_{w}"] = n
+    return out
+
+
+def expected_static() -> set[str]:
+    return {"/world", "/world/track", "/world/paths/true",
+            *(f"/world/paths/{rule}" for rule in RULE_NAMES),
+            *(f"/world/chassis/wheel_{w}/hub" for w in WHEELS)}
+
+
+def check_recording(path, n: int) -> None:
+    rows = temporal_rows(path)
+    assert {e: rows.get(e) for e in expected_series(n)} == expected_series(n)
+    assert expected_static() <= set(rows)
+    reader = RrdReader(path)
+    assert [r.application_id for r in reader.recordings()] == [APPLICATION_ID]
+    assert len(reader.blueprints()) == 1
+
+
+def test_recording_of_a_run_result(result, tmp_path):
+    path = tmp_path / "run.rrd"
+    assert record_run(result, path) is None
+    check_recording(path, len(result.log["t"]))
+
+
+def test_recording_of_a_run_directory_rebuilds_the_track(result, run_dir, tmp_path):
+    path = tmp_path / "dir.rrd"
+    record_run(run_dir, path)
+    check_recording(path, len(result.log["t"]))
+    record_run(run_dir, tmp_path / "again.rrd")  # a second call is a new, separate recording
+    ids = {RrdReader(p).recordings()[0].recording_id for p in (path, tmp_path / "again.rrd")}
+    assert len(ids) == 2
+    files = read_run(run_dir)
+    record_run({**files, "run_dir": run_dir}, tmp_path / "dict.rrd")
+    check_recording(tmp_path / "dict.rrd", len(result.log["t"]))
+
+
+def test_track_rebuilt_from_model_xml_matches_the_heightfield(result, run_dir):
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(run_dir / "model.xml"))
+    field = heightfield_from_model(model)
+    assert field is not None
+    np.testing.assert_allclose(field.heights, result.heightfield.heights, atol=1e-5)
+    np.testing.assert_allclose(field.centre, result.heightfield.centre, atol=1e-6)
+    np.testing.assert_allclose(field.size_xy, result.heightfield.size_xy, atol=1e-6)
+
+
+def test_straight_run_falls_back_to_the_nominal_effective_track(result):
+    widths, calibrated = track_widths(result.log, result.info)
+    assert not calibrated
+    b = result.info["track_width_m"] / 0.7
+    assert widths == pytest.approx({"baseline": b, "er1": b})
+
+
+def rover_sim(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rover_sim.cli", *args], capture_output=True,
+                          text=True, timeout=60, env=env)
+
+
+def test_view_save_writes_the_recording_without_a_viewer(result, run_dir, tmp_path):
+    out = tmp_path / "view.rrd"
+    proc = rover_sim("view", str(run_dir), "--save", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(out)
+    check_recording(out, len(result.log["t"]))
+    assert not (run_dir / "recording.rrd").exists()  # --save leaves the run directory alone
+
+
+@pytest.mark.parametrize("bad", ["missing", "empty", "file"])
+def test_view_of_a_bad_directory_is_one_line_exit_2(tmp_path, bad):
+    target = tmp_path / bad
+    if bad == "empty":
+        target.mkdir()
+    elif bad == "file":
+        target.write_text("x")
+    proc = rover_sim("view", str(target), "--save", str(tmp_path / "x.rrd"))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rover-sim view: error:"), proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_view_without_a_display_is_one_line_exit_2(result, tmp_path):
+    run = write_run(result, tmp_path / "run")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")}
+    proc = rover_sim("view", str(run), env=env)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "display" in lines[0], proc.stderr
+    # The recording was built and kept beside the run for next time; --rrd-only reuses it.
+    assert (run / "recording.rrd").is_file()
+    mtime = (run / "recording.rrd").stat().st_mtime_ns
+    proc = rover_sim("view", str(run), "--rrd-only")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(run / "recording.rrd")
+    assert (run / "recording.rrd").stat().st_mtime_ns == mtime
+    check_recording(run / "recording.rrd", len(result.log["t"]))
