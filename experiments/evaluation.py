@@ -42,7 +42,7 @@ def calibration_config(config: RunConfig) -> RunConfig:
 def physical_key(config: RunConfig) -> str:
     """What a calibration depends on: everything but path, speed and seeds."""
     d = config.to_dict()
-    for k in ("path", "speed_mm_s", "seed", "track_seed"):
+    for k in ("path", "speed_mm_s", "seed", "track_seed", "robot_seed"):
         d.pop(k)
     return repr(sorted(_flatten(d).items()))
 

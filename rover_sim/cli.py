@@ -5,13 +5,16 @@ Each subcommand lives beside the code it drives and exposes two functions:
 that ``rover-sim odometry`` (pure numpy) never imports MuJoCo.
 
 Bad input anywhere raises ``ValueError`` (or ``OSError`` for files); this module
-turns it into one line on stderr and exit status 2, never a traceback.
+turns it into one line on stderr and exit status 2, never a traceback. A ``RuntimeError``
+(a worker process died, the physics diverged) is reported the same way with status 1. Set
+``ROVER_SIM_DEBUG=1`` to see the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # name -> (module, one-line help). Order is the order of `rover-sim --help`.
@@ -85,9 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rover-sim: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, OSError) as exc:
-        print(f"rover-sim {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+    except (ValueError, OSError, RuntimeError, ArithmeticError) as exc:
+        if os.environ.get("ROVER_SIM_DEBUG"):
+            raise
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"rover-sim {args.command}: error: {message}", file=sys.stderr)
+        return 2 if isinstance(exc, ValueError | OSError) else 1
 
 
 if __name__ == "__main__":

@@ -66,12 +66,12 @@ class TrackConfig:
     length_m: float = 12.0
     width_m: float = 2.0
     start_margin_m: float = 1.0
-    cell_m: float = 0.04
+    cell_m: float = 0.05
     friction: float = 0.5
     rolling_resistance: float = 0.06
     softness_timeconst_s: float = 0.02
-    sinkage_m: float = 0.005
-    impedance_min: float = 0.9
+    sinkage_m: float = 0.01
+    impedance_min: float = 0.3
     footprints_per_m2: float = 1.5
     footprint_depth_m: float = 0.02
     footprint_length_m: float = 0.28
@@ -154,6 +154,8 @@ class RunConfig:
       controller_integral_ratio: the wheel loop's real (integral) pole as a fraction of its
         bandwidth (alpha of ``controllers.tuning.place_pid_gains``): smaller = less integral action.
       coupling_ratio: CCC coupling loops' bandwidth as a fraction of the wheel loop's.
+      robot_seed: seeds the robot's own spread (gearbox friction per wheel) alone; None = the
+        run's seed. Fixing it keeps one robot across runs, as the paper used one Pioneer.
       firmware_track_width_m: the track width the robot's firmware uses to turn a commanded
         twist (v, yaw rate) into wheel speeds. Skid-steer firmware is calibrated for turning:
         the geometric 0.394 m divided by the steering efficiency 0.7 (Mandow et al. 2007).
@@ -167,11 +169,12 @@ class RunConfig:
     controller: str = "pid"
     seed: int = 0
     track_seed: int | None = None
-    controller_bandwidth_rad_s: float = 8.0
+    robot_seed: int | None = None
+    controller_bandwidth_rad_s: float = 10.0
     controller_integral_ratio: float = 0.5
     coupling_ratio: float = 0.5
     firmware_track_width_m: float = 0.56
-    timestep_s: float = 0.0025
+    timestep_s: float = 0.005
     control_rate_hz: float = 100.0
     sample_rate_hz: float = 10.0
     track: TrackConfig = field(default_factory=TrackConfig)
@@ -191,10 +194,12 @@ class RunConfig:
             raise ValueError(f"speed_mm_s must be within 50-1500 mm/s, got {self.speed_mm_s:g}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if self.track_seed is not None and (
-            not isinstance(self.track_seed, int) or self.track_seed < 0
-        ):
-            raise ValueError(f"track_seed must be a non-negative integer, got {self.track_seed!r}")
+        for name in ("track_seed", "robot_seed"):
+            value = getattr(self, name)
+            if value is not None and (
+                not isinstance(value, int) or isinstance(value, bool) or value < 0
+            ):
+                raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         _positive(self, "firmware_track_width_m", "controller_bandwidth_rad_s", "coupling_ratio",
                   "controller_integral_ratio")
         _ = self.physics_steps_per_control, self.control_steps_per_sample  # validates ratios

@@ -133,7 +133,8 @@ class RoverEnv(dm_env.Environment):
         config = self._config
         track_seed = seed if config.track_seed is None else config.track_seed
         spec, self._heightfield = build_spec(
-            config, rng_for(track_seed, "track"), rng_for(seed, "drive_train")
+            config, rng_for(track_seed, "track"),
+            rng_for(seed if config.robot_seed is None else config.robot_seed, "drive_train")
         )
         sim = Simulation(spec, config)
         self._sim = sim

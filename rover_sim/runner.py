@@ -72,8 +72,9 @@ class RunResult:
 def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> RunResult:
     """Run one experiment; ``progress(fraction)`` is called now and then if given."""
     track_seed = config.seed if config.track_seed is None else config.track_seed
+    robot_seed = config.seed if config.robot_seed is None else config.robot_seed
     spec, heightfield = build_spec(
-        config, rng_for(track_seed, "track"), rng_for(config.seed, "drive_train")
+        config, rng_for(track_seed, "track"), rng_for(robot_seed, "drive_train")
     )
     sim = Simulation(spec, config)
     geom = sim.geometry

@@ -9,9 +9,9 @@
 <mujoco model="pioneer_at sand track">
   <include file="pioneer_at.xml"/>
 
-  <!-- 2.5 ms physics step; the controller runs at an integer multiple of it (rover_sim/config.py).
+  <!-- 5 ms physics step; the controller runs at an integer multiple of it (rover_sim/config.py).
        Elliptic friction cones with impratio 10 make the sand's friction close to Coulomb's. -->
-  <option timestep="0.0025" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <option timestep="0.005" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <statistic center="5 0 0.2" extent="6"/>
 
@@ -24,7 +24,7 @@
     <default class="sand">
       <!-- priority 1: the sand alone defines the wheel-ground contact (friction, softness). -->
       <geom type="hfield" priority="1" condim="3" friction="0.5 0.005 0.0001"
-            solref="0.02 1" solimp="0.9 0.95 0.002 0.5 2" contype="0" conaffinity="1"
+            solref="0.02 1" solimp="0.3 0.95 0.01 0.5 2" contype="0" conaffinity="1"
             material="sand"/>
     </default>
   </default>

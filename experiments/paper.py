@@ -1,0 +1,94 @@
+"""The paper's experiments as run lists, and its published numbers (``experiments/paper/``).
+
+Section 3.2 / Table I: 14 straight runs (two at each of 50 ... 1500 mm/s) and 7 winding runs at
+100 ... 500 mm/s under PID, each recorded once and post-processed with every rule.
+Section 3.1 / Figure 7 and Table II: the winding path at 100, 200, 400 and 600 mm/s under PID and
+CCC; "for each speed the experiments were performed at least twice with each type of controller"
+and "we performed eight runs with each control method": two runs per speed and controller are
+the eight runs of Table II, and their effectiveness S is Figure 7.
+
+Seeds: one reproduction seed S gives one robot (``robot_seed = S``: the gearbox spread of the
+paper's single Pioneer) and a fresh sand surface and sensor noise per run (``seed = 1000 S + k``:
+the track gets new footprints between runs, as the paper's did).
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+from experiments.evaluation import calibration_config
+from rover_sim.config import CONTROLLER_NAMES, RunConfig
+
+PAPER_DIR = Path(__file__).resolve().parent / "paper"
+TABLE1_STRAIGHT_SPEEDS = (50, 50, 100, 100, 150, 150, 200, 200, 500, 500, 1000, 1000, 1500, 1500)
+TABLE1_WINDING_SPEEDS = (100, 200, 200, 200, 300, 500, 500)
+FIG7_SPEEDS = (100, 200, 400, 600)
+RUNS_PER_SPEED = 2  # x 4 speeds = the eight runs per controller of Table II
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One simulation of a reproduction: ``experiment`` is table1, table2 or calibration."""
+
+    experiment: str
+    name: str
+    config: RunConfig
+
+    @property
+    def cost(self) -> float:
+        """Simulated seconds, to schedule the longest first."""
+        length = 11.2 if self.config.path == "winding" else 10.0
+        return length / (self.config.speed_mm_s / 1000.0)
+
+
+def plan(seed: int, base: RunConfig | None = None, *, smoke: bool = False) -> list[PlannedRun]:
+    """Every run of the reproduction with seed ``seed`` (``smoke``: a few fast ones for CI)."""
+    base = RunConfig() if base is None else base
+    runs: list[PlannedRun] = []
+    k = 0
+
+    def add(experiment: str, name: str, **overrides) -> None:
+        nonlocal k
+        config = base.with_overrides(
+            {"seed": 1000 * seed + k, "robot_seed": seed, **overrides}
+        )
+        runs.append(PlannedRun(experiment, name, config))
+        k += 1
+
+    straight = (1500,) if smoke else TABLE1_STRAIGHT_SPEEDS
+    winding = (500,) if smoke else TABLE1_WINDING_SPEEDS
+    fig7 = (600,) if smoke else FIG7_SPEEDS
+    repeats = 1 if smoke else RUNS_PER_SPEED
+    for i, v in enumerate(straight):
+        add("table1", f"t1_straight_{v}_{i % 2 + 1}", path="straight", speed_mm_s=v,
+            controller="pid")
+    for i, v in enumerate(winding):
+        add("table1", f"t1_winding_{v}_{i + 1}", path="winding", speed_mm_s=v, controller="pid")
+    for controller in CONTROLLER_NAMES:
+        for v in fig7:
+            for r in range(repeats):
+                add("table2", f"t2_{controller}_{v}_{r + 1}", path="winding", speed_mm_s=v,
+                    controller=controller)
+    for controller in CONTROLLER_NAMES:
+        cal = calibration_config(base.with_overrides(
+            {"seed": 1000 * seed, "robot_seed": seed, "controller": controller}))
+        runs.append(PlannedRun("calibration", f"calibration_{controller}", cal))
+    return runs
+
+
+def load_table1() -> list[dict]:
+    """Table I as dicts: path, speed_mm_s, and {rule}_{x,y}_mm for baseline, er1, er2."""
+    with open(PAPER_DIR / "table1.csv") as f:
+        return [{k: (v if k == "path" else float(v)) for k, v in row.items()}
+                for row in csv.DictReader(f)]
+
+
+def load_table2() -> dict[str, dict[str, float]]:
+    """Table II: {controller: {rule: E_mm}}."""
+    out: dict[str, dict[str, float]] = {}
+    with open(PAPER_DIR / "table2.csv") as f:
+        for row in csv.DictReader(f):
+            out.setdefault(row["controller"], {})[row["odometry_rule"]] = float(row["mse_mm"])
+    return out

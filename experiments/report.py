@@ -1,0 +1,258 @@
+"""The reproduction's report: the paper's claims checked, tables beside the published numbers,
+and figures in the spirit of the paper's Figures 7-10 (matplotlib, PNG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from experiments.paper import load_table1, load_table2
+
+STRAIGHT_LIMIT = 0.025  # claim 4: within 2.5 % of the 10 m distance
+ER_RULES = ("er1", "er2")
+
+
+def _winding(data: dict) -> list[dict]:
+    return [r for r in data["table1"] if r["path"] == "winding"]
+
+
+def _rms(rows: list[dict], key: str) -> float:
+    if not rows:
+        return float("nan")
+    return float(np.sqrt(np.mean([r[key]["x_mm"] ** 2 + r[key]["y_mm"] ** 2 for r in rows])))
+
+
+def check_claims(data: dict) -> list[dict]:
+    """The paper's four claims, each with ``holds`` and the numbers behind it."""
+    claims = []
+    wind = _winding(data)
+    ys = [r["baseline"]["y_mm"] for r in wind]
+    over = [r["baseline"]["y_mm"] / (1000 * r["travelled_m"]) for r in wind]
+    base_rms = _rms(wind, "baseline")
+    er_rms = {k: _rms(wind, k) for k in ER_RULES}
+    holds = bool(wind) and all(y > 0 for y in ys) and min(over) >= 0.03 and all(
+        base_rms >= 3 * v for v in er_rms.values())
+    claims.append({
+        "id": 1,
+        "text": "Winding path, Baseline: large end-point errors dominated by over-count along the "
+                "track (paper: Y +714 to +1563 mm, 7-15 % of the distance); Expert Rules #1 and "
+                "#2 cut them several-fold (paper: mostly under 150 mm).",
+        "holds": holds,
+        "detail": (f"Baseline Y {min(ys):+.0f} to {max(ys):+.0f} mm "
+                   f"({100 * min(over):.1f}-{100 * max(over):.1f} % of the distance); RMS error "
+                   f"Baseline {base_rms:.0f} mm, ER1 {er_rms['er1']:.0f} mm, "
+                   f"ER2 {er_rms['er2']:.0f} mm (required: all Y > 0, over-count >= 3 %, "
+                   "Baseline RMS >= 3x each expert rule's)") if wind else "no winding runs",
+    })
+    t2 = data["table2"]
+    ratios = {c: t2[c]["baseline_mm"] / t2[c]["er2_mm"] for c in t2}
+    claims.append({
+        "id": 2,
+        "text": "Table II: RMS end-point error of Baseline at least 3x that of Expert Rule #2 under "
+                "both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC), and Baseline under "
+                "CCC below Baseline under PID.",
+        "holds": all(r >= 3 for r in ratios.values())
+        and t2["ccc"]["baseline_mm"] < t2["pid"]["baseline_mm"],
+        "detail": (f"PID {t2['pid']['baseline_mm']:.0f} -> {t2['pid']['er2_mm']:.0f} mm "
+                   f"({ratios['pid']:.1f}x), CCC {t2['ccc']['baseline_mm']:.0f} -> "
+                   f"{t2['ccc']['er2_mm']:.0f} mm ({ratios['ccc']:.1f}x)"),
+    })
+    fig7 = data["fig7"]
+    speeds = sorted({f["speed_mm_s"] for f in fig7})
+    per = {}
+    for v in speeds:
+        s = {f["controller"]: (f["s_left"] + f["s_right"]) / 2 for f in fig7 if f["speed_mm_s"] == v}
+        per[v] = s
+    claims.append({
+        "id": 3,
+        "text": "Figure 7: S under CCC is below S under PID at each of the speeds.",
+        "holds": all(s["ccc"] < s["pid"] for s in per.values()),
+        "detail": "; ".join(f"{v:g} mm/s: PID {s['pid']:.3f}, CCC {s['ccc']:.3f}"
+                            for v, s in per.items()),
+    })
+    straight = [r for r in data["table1"] if r["path"] == "straight"]
+    worst = {}
+    for rule in ("baseline", "er1", "er2", "gyro_heading"):
+        worst[rule] = max((np.hypot(r[rule]["x_mm"], r[rule]["y_mm"]) for r in straight),
+                          default=float("nan"))
+    claims.append({
+        "id": 4,
+        "text": "Straight path: every rule within 2.5 % of the distance (250 mm over 10 m).",
+        "holds": bool(straight) and all(w <= STRAIGHT_LIMIT * 10000 for w in worst.values()),
+        "detail": "largest error: " + ", ".join(f"{k} {v:.0f} mm" for k, v in worst.items()),
+    })
+    return claims
+
+
+def _fmt(v: float) -> str:
+    return f"{v:+.0f}"
+
+
+def table1_markdown(data: dict) -> str:
+    paper = load_table1()
+    sim = data["table1"]
+    lines = [
+        "| path | speed mm/s | Baseline X | Y | ER1 X | Y | ER2 X | Y | gyro-heading X | Y | S |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for i, r in enumerate(sim):
+        p = paper[i] if i < len(paper) and paper[i]["path"] == r["path"] else None
+        cells = [r["path"], f"{r['speed_mm_s']:g}"]
+        for rule in ("baseline", "er1", "er2"):
+            for axis in ("x", "y"):
+                v = _fmt(r[rule][f"{axis}_mm"])
+                if p is not None:
+                    v += f" ({p[f'{rule}_{axis}_mm']:+.0f})"
+                cells.append(v)
+        cells += [_fmt(r["gyro_heading"]["x_mm"]), _fmt(r["gyro_heading"]["y_mm"])]
+        cells.append(f"{(r['s_left'] + r['s_right']) / 2:.3f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def table2_markdown(data: dict) -> str:
+    paper = load_table2()
+    t2 = data["table2"]
+    lines = ["| rule | PID (paper) | CCC (paper) |", "|---|---|---|"]
+    names = {"baseline": "Baseline", "fewest": "Fewest Pulses", "er1": "Expert Rule #1",
+             "er2": "Expert Rule #2", "gyro_heading": "gyro heading (comparison)"}
+    for key, label in names.items():
+        cells = [label]
+        for c in ("pid", "ccc"):
+            v = f"{t2[c][f'{key}_mm']:.0f} mm"
+            if key in paper.get(c, {}):
+                v += f" ({paper[c][key]:.0f} mm)"
+            cells.append(v)
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def fig7_markdown(data: dict) -> str:
+    lines = ["| speed mm/s | controller | S_L | S_R | runs |", "|---|---|---|---|---|"]
+    for f in data["fig7"]:
+        lines.append(f"| {f['speed_mm_s']:g} | {f['controller']} | {f['s_left']:.3f} | "
+                     f"{f['s_right']:.3f} | {f['runs']} |")
+    return "\n".join(lines)
+
+
+def write_figures(data: dict, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = []
+    # Figure 7: S against speed per controller.
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for controller, marker in (("pid", "*"), ("ccc", "o")):
+        runs = [r for r in data["table2_runs"] if r["controller"] == controller]
+        v = [r["speed_mm_s"] for r in runs]
+        s = [(r["s_left"] + r["s_right"]) / 2 for r in runs]
+        ax.scatter(v, s, marker=marker, alpha=0.5, label=f"{controller.upper()} runs")
+        f7 = [f for f in data["fig7"] if f["controller"] == controller]
+        ax.plot([f["speed_mm_s"] for f in f7], [(f["s_left"] + f["s_right"]) / 2 for f in f7],
+                marker=marker, label=f"{controller.upper()} mean")
+    ax.set_xlabel("speed (mm/s)")
+    ax.set_ylabel("effectiveness S (Eq. 5-7), mean of sides")
+    ax.set_title("Figure 7 (simulated): front/back count differences")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "fig7_effectiveness.png", dpi=120)
+    plt.close(fig)
+    names.append("fig7_effectiveness.png")
+
+    # Figures 8 and 10: end-point errors of the winding runs of Table II, Baseline and ER2.
+    for rule, fname, title in (("baseline", "fig8_baseline_winding.png",
+                                "Figure 8 (simulated): Baseline, winding path"),
+                               ("er2", "fig10_expert_rule_2.png",
+                                "Figure 10 (simulated): Expert Rule #2, winding path")):
+        fig, ax = plt.subplots(figsize=(5, 5))
+        for controller, marker in (("pid", "*"), ("ccc", "o")):
+            runs = [r for r in data["table2_runs"] if r["controller"] == controller]
+            ax.scatter([r[rule]["x_mm"] for r in runs], [r[rule]["y_mm"] for r in runs],
+                       marker=marker, s=60, label=controller.upper())
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_xlabel("X error (mm, lateral)")
+        ax.set_ylabel("Y error (mm, along the track)")
+        ax.set_title(title)
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / fname, dpi=120)
+        plt.close(fig)
+        names.append(fname)
+
+    # Figure 9: Table I errors per rule, simulated beside the paper's.
+    paper = load_table1()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
+    for ax, path in zip(axes, ("straight", "winding"), strict=True):
+        for rule, colour in (("baseline", "C0"), ("er1", "C1"), ("er2", "C2")):
+            sim = [r for r in data["table1"] if r["path"] == path]
+            pap = [r for r in paper if r["path"] == path]
+            ax.scatter([r[rule]["x_mm"] for r in sim], [r[rule]["y_mm"] for r in sim],
+                       color=colour, marker="o", label=f"{rule} simulated")
+            ax.scatter([r[f"{rule}_x_mm"] for r in pap], [r[f"{rule}_y_mm"] for r in pap],
+                       color=colour, marker="x", label=f"{rule} paper")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_title(f"Table I, {path} path")
+        ax.set_xlabel("X error (mm)")
+        ax.set_ylabel("Y error (mm)")
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7)
+    fig.suptitle("Figure 9 (simulated vs paper): end-point errors of Table I")
+    fig.tight_layout()
+    fig.savefig(out / "fig9_table1_errors.png", dpi=120)
+    plt.close(fig)
+    names.append("fig9_table1_errors.png")
+    return names
+
+
+def write_report(data: dict, out: Path) -> None:
+    figures = write_figures(data, out)
+    claims = data["claims"]
+    lines = [
+        "# Ojeda & Borenstein in simulation",
+        "",
+        f"`rover-sim reproduce --seed {data['seed']}`"
+        + (" --smoke (a reduced run, not the paper's experiment)" if data["smoke"] else "")
+        + f": {len(data['table1']) + len(data['table2_runs'])} evaluated runs "
+        f"in {data['wall_time_s']:.1f} s on {data['jobs']} worker(s).",
+        "",
+        "Errors are computed end point minus the simulator's true end point, in the paper's frame "
+        "(X lateral, positive to the right of travel; Y along the track), mm. Paper values in "
+        "parentheses. Effective track widths, fitted against the gyro on one calibration run per "
+        "controller: "
+        + ", ".join(f"{c}: Baseline {w['baseline']:.3f} m, ER {w['er1']:.3f} m"
+                    for c, w in data["calibration_track_width_m"].items())
+        + " (geometric 0.394 m).",
+        "",
+        "## The paper's claims",
+        "",
+    ]
+    for c in claims:
+        mark = "holds" if c["holds"] else "does NOT hold"
+        lines += [f"{c['id']}. **{mark}** — {c['text']}", f"   Simulated: {c['detail']}.", ""]
+    lines += [
+        "## Table I: final position error of single runs (PID)",
+        "",
+        table1_markdown(data),
+        "",
+        "## Table II: RMS end-point error (\"Mean Square Error\") over the winding runs",
+        "",
+        table2_markdown(data),
+        "",
+        "## Figure 7: effectiveness S (Eq. 5-7) on the winding path",
+        "",
+        fig7_markdown(data),
+        "",
+        "## Figures",
+        "",
+    ]
+    lines += [f"![{name}]({name})" for name in figures]
+    lines += ["", "Every run's files are in `runs/NAME/` (log.csv follows the odometry log contract; "
+              "`rover-sim odometry runs/NAME/log.csv --rule er2 ...` re-applies a rule)."]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
