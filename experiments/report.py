@@ -49,8 +49,8 @@ def check_claims(data: dict) -> list[dict]:
     ratios = {c: t2[c]["baseline_mm"] / t2[c]["er2_mm"] for c in t2}
     claims.append({
         "id": 2,
-        "text": "Table II: RMS end-point error of Baseline at least 3x that of Expert Rule #2 under "
-                "both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC), and Baseline under "
+        "text": "Table II: RMS end-point error of Baseline at least 3x that of Expert Rule #2 "
+                "under both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC), and Baseline under "
                 "CCC below Baseline under PID.",
         "holds": all(r >= 3 for r in ratios.values())
         and t2["ccc"]["baseline_mm"] < t2["pid"]["baseline_mm"],
@@ -62,8 +62,8 @@ def check_claims(data: dict) -> list[dict]:
     speeds = sorted({f["speed_mm_s"] for f in fig7})
     per = {}
     for v in speeds:
-        s = {f["controller"]: (f["s_left"] + f["s_right"]) / 2 for f in fig7 if f["speed_mm_s"] == v}
-        per[v] = s
+        per[v] = {f["controller"]: (f["s_left"] + f["s_right"]) / 2
+                  for f in fig7 if f["speed_mm_s"] == v}
     claims.append({
         "id": 3,
         "text": "Figure 7: S under CCC is below S under PID at each of the speeds.",
@@ -253,6 +253,6 @@ def write_report(data: dict, out: Path) -> None:
         "",
     ]
     lines += [f"![{name}]({name})" for name in figures]
-    lines += ["", "Every run's files are in `runs/NAME/` (log.csv follows the odometry log contract; "
-              "`rover-sim odometry runs/NAME/log.csv --rule er2 ...` re-applies a rule)."]
+    lines += ["", "Every run's files are in `runs/NAME/` (log.csv follows the odometry log "
+              "contract; `rover-sim odometry runs/NAME/log.csv --rule er2 ...` re-applies a rule)."]
     (out / "report.md").write_text("\n".join(lines) + "\n")

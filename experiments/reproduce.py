@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.evaluation import RULE_NAMES, calibrate, evaluate, run_statistics
+from experiments.evaluation import calibrate, evaluate, run_statistics
 from experiments.paper import PlannedRun, plan
 from rover_sim.config import CONTROLLER_NAMES, RunConfig
 
@@ -47,7 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("reproduction"), metavar="DIR",
                    help="output directory (default ./reproduction)")
     p.add_argument("--seed", type=int, default=1, metavar="S",
-                   help="reproduction seed: one robot, and per-run sand and sensor noise (default 1)")
+                   help="reproduction seed: one robot, per-run sand and sensor noise (default 1)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="worker processes (default: every core)")
     p.add_argument("--force", action="store_true", help="replace an existing DIR when done")
@@ -99,9 +99,11 @@ def run_all(runs: list[PlannedRun], out: Path, jobs: int | None, quiet: bool) ->
                 if not quiet:
                     elapsed = time.perf_counter() - t0
                     eta = elapsed * (total_cost / done_cost - 1.0)
-                    state = "FAILED " + res["error"] if "error" in res else (
-                        f"{res['wall_s']:5.1f} s, end {1000 * res['info']['end_point_distance_m']:.0f}"
-                        " mm from the End Point")
+                    if "error" in res:
+                        state = "FAILED " + res["error"]
+                    else:
+                        miss = 1000 * res["info"]["end_point_distance_m"]
+                        state = f"{res['wall_s']:5.1f} s, end {miss:.0f} mm from the End Point"
                     print(f"[{len(results):2d}/{len(runs)}] {run.name:<24} {state}   "
                           f"(elapsed {elapsed:4.0f} s, ETA {eta:4.0f} s)", file=sys.stderr,
                           flush=True)
