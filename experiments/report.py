@@ -50,8 +50,8 @@ def check_claims(data: dict) -> list[dict]:
     claims.append({
         "id": 2,
         "text": "Table II: RMS end-point error of Baseline at least 3x that of Expert Rule #2 "
-                "under both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC), and Baseline under "
-                "CCC below Baseline under PID.",
+                "under both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC), and "
+                "Baseline under CCC below Baseline under PID.",
         "holds": all(r >= 3 for r in ratios.values())
         and t2["ccc"]["baseline_mm"] < t2["pid"]["baseline_mm"],
         "detail": (f"PID {t2['pid']['baseline_mm']:.0f} -> {t2['pid']['er2_mm']:.0f} mm "
