@@ -1,0 +1,193 @@
+"""Where a sweep's tasks run: local worker processes or a Ray cluster, behind one small interface.
+
+An executor runs ``fn(payload) -> dict`` for module-level functions ``fn`` that never raise (the
+sweep's task functions turn every failure into a result dict). The sweep owns the scheduling: it
+keeps at most ``executor.capacity`` tasks in flight, so neither the parent's memory nor the
+executor's queue grows with the number of runs, and collects results with ``wait_any``.
+
+- ``LocalExecutor``: a ``concurrent.futures.ProcessPoolExecutor`` on the ``spawn`` context with
+  ``max_tasks_per_child`` (each worker is replaced after a few runs, so leaks in a run cannot
+  accumulate). Keeping at most ``max_workers`` tasks in flight also sidesteps CPython gh-115634
+  (3.11-3.13: a pool with ``max_tasks_per_child`` and a queued backlog can stop replacing
+  workers and hang).
+- ``RayExecutor``: the same functions as Ray tasks, on ``ray.init(address=...)`` or on a local
+  instance. Ray is an optional extra (``pip install -e '.[ray]'``).
+
+This module imports nothing heavy at top level: a spawned worker imports it (to run the
+initializer) before any numpy or MuJoCo import, so the thread limits below take effect.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any
+
+#: Environment of every worker: one thread per BLAS/OpenMP pool (the parallelism is across
+#: processes), and no rendering back-end for MuJoCo.
+WORKER_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "NUMEXPR_NUM_THREADS": "1",
+    "VECLIB_MAXIMUM_THREADS": "1",
+}
+WORKER_ENV_DEFAULTS = {"MUJOCO_GL": "disable"}
+
+Task = Callable[[dict], dict]
+
+
+class WorkerError(RuntimeError):
+    """A task could not run at all (a worker process died, the cluster went away)."""
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Runs first in each local worker: set the thread limits, and exit if the sweep dies.
+
+    A worker whose parent was killed (SIGKILL leaves no chance to clean up) would otherwise finish
+    its run and then wait forever on the pool's queue; the watchdog makes it exit within a second.
+    """
+    os.environ.update(WORKER_ENV)
+    for key, value in WORKER_ENV_DEFAULTS.items():
+        os.environ.setdefault(key, value)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+class LocalExecutor:
+    """Tasks in local worker processes (``spawn`` context), ``jobs`` at a time.
+
+    Args:
+      jobs: number of worker processes; None = ``os.cpu_count()``.
+      max_tasks_per_child: runs per worker process before it is replaced by a fresh one.
+    """
+
+    name = "local"
+
+    def __init__(self, jobs: int | None = None, *, max_tasks_per_child: int = 8) -> None:
+        self.capacity = _check_jobs(jobs) if jobs is not None else (os.cpu_count() or 1)
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.capacity,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
+            max_tasks_per_child=max_tasks_per_child,
+        )
+
+    def describe(self) -> str:
+        return f"local executor, {self.capacity} worker process(es)"
+
+    def submit(self, fn: Task, payload: dict) -> Future:
+        return self._pool.submit(fn, payload)
+
+    def wait_any(self, handles: Iterable[Future]) -> list[tuple[Future, dict]]:
+        """Block until at least one task ends; return every ended task with its result."""
+        done, _ = wait(list(handles), return_when=FIRST_COMPLETED)
+        out = []
+        for future in done:
+            try:
+                out.append((future, future.result()))
+            except Exception as exc:  # BrokenProcessPool: a worker died (OOM killer, segfault)
+                raise WorkerError(f"a worker process died ({type(exc).__name__}: {exc}); "
+                                  "rerun the same command to resume") from exc
+        return out
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayExecutor:
+    """Tasks on Ray: the cluster at ``address`` (``ray start --head``), else a local instance.
+
+    If Ray is already initialised in this process (a test, a notebook), that instance is used and
+    left running. Otherwise this executor starts or connects, and disconnects on ``close``.
+
+    Args:
+      jobs: tasks in flight at once; None = the cluster's CPU count. For a local instance it is
+        also the instance's ``num_cpus``.
+      address: a Ray address (``"auto"``, ``"127.0.0.1:6379"``, ``"ray://host:10001"``).
+    """
+
+    name = "ray"
+
+    def __init__(self, jobs: int | None = None, *, address: str | None = None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise ValueError("the Ray executor needs Ray, which is not installed: "
+                             "pip install -e '.[ray]'") from None
+        self._ray = ray
+        self._address = address
+        if jobs is not None:
+            _check_jobs(jobs)
+        self._owns = not ray.is_initialized()
+        if self._owns:
+            runtime_env = {"env_vars": {**WORKER_ENV_DEFAULTS, **WORKER_ENV}}
+            try:
+                if address:
+                    ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+                else:
+                    ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
+                             runtime_env=runtime_env, log_to_driver=False)
+            except ConnectionError as exc:
+                raise ValueError(f"cannot connect to Ray at {address!r}: {exc}") from None
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.capacity = jobs or max(cpus, 1)
+        self._remote: dict[Task, Any] = {}
+
+    def describe(self) -> str:
+        where = f"the cluster at {self._address}" if self._address else "a local instance"
+        return f"ray executor on {where}, {self.capacity} task(s) in flight"
+
+    def submit(self, fn: Task, payload: dict):
+        remote = self._remote.get(fn)
+        if remote is None:
+            remote = self._remote[fn] = self._ray.remote(num_cpus=1)(fn)
+        return remote.remote(payload)
+
+    def wait_any(self, handles: Iterable[Any]) -> list[tuple[Any, dict]]:
+        ray = self._ray
+        handles = list(handles)
+        ready, _ = ray.wait(handles, num_returns=1)
+        more, _ = ray.wait([h for h in handles if h not in ready],
+                           num_returns=len(handles) - len(ready), timeout=0)
+        out = []
+        for ref in ready + more:
+            try:
+                out.append((ref, ray.get(ref)))
+            except ray.exceptions.RayError as exc:  # worker or node died after Ray's retries
+                raise WorkerError(f"a Ray task could not run ({type(exc).__name__}: "
+                                  f"{str(exc).splitlines()[0]}); rerun the same command to "
+                                  "resume") from exc
+        return out
+
+    def close(self) -> None:
+        if self._owns:
+            self._ray.shutdown()
+
+
+def make_executor(name: str, jobs: int | None = None, address: str | None = None):
+    """The executor called ``name`` ("local" or "ray")."""
+    if name == "local":
+        if address:
+            raise ValueError("--address is for --executor ray")
+        return LocalExecutor(jobs)
+    if name == "ray":
+        return RayExecutor(jobs, address=address)
+    raise ValueError(f"unknown executor {name!r}; choose local or ray")
+
+
+def _check_jobs(jobs: int) -> int:
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"--jobs must be a positive integer, got {jobs!r}")
+    return jobs

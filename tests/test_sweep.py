@@ -1,0 +1,291 @@
+"""`rover-sim sweep`: grid shape, resume after kill -9, bad specs, failed runs, local = Ray.
+
+Runs are kept fast: the straight path at high speed, and a [calibration] table that calibrates at
+1500 mm/s instead of the default 200 mm/s (the winding calibration then ends "lost" after ~0.3 s,
+which still gives finite track widths: enough to exercise the plumbing, not for science).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from experiments import sweep
+from experiments.evaluation import RULE_NAMES
+from experiments.executors import LocalExecutor, RayExecutor
+from rover_sim import cli
+
+FAST = """
+[fixed]
+path = "straight"
+speed_mm_s = 1500
+
+[calibration]
+speed_mm_s = 1500
+"""
+
+MINIMAL = """
+[grid]
+path = ["straight", "winding"]
+speed_mm_s = [100, 500]
+controller = ["pid", "ccc"]
+friction = [0.4, 0.6]
+seed = [1, 2]
+"""
+
+
+def write_spec(tmp_path: Path, text: str, name: str = "spec.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_minimal_spec_plans_the_cartesian_product():
+    spec = sweep.parse_spec(MINIMAL)
+    plan = sweep.make_plan(spec)
+    assert len(plan.runs) == 2 * 2 * 2 * 2 * 2
+    assert len({r.run_id for r in plan.runs}) == 32
+    assert len(plan.calibrations) == 4  # controller x friction: the physical settings
+    assert plan.runs[0].params == {"path": "straight", "speed_mm_s": 100.0, "controller": "pid",
+                                   "friction": 0.4, "seed": 1}
+    assert plan.runs[0].config["track"]["friction"] == 0.4
+    # TOML's dotted keys name nested parameters: a column "track.friction"
+    dotted = sweep.parse_spec("[grid]\ntrack.friction = [0.4]\n")
+    assert dotted.grid == {"track.friction": [0.4]}
+    # ints and floats for a float parameter are the same run
+    same = sweep.parse_spec(MINIMAL.replace("[100, 500]", "[100.0, 500.0]"))
+    assert [r.run_id for r in sweep.make_plan(same).runs] == [r.run_id for r in plan.runs]
+
+
+def test_tiny_grid_gives_one_row_per_run_and_rule(tmp_path):
+    spec_text = "[grid]\nseed = [1, 2]\nspeed_mm_s = [1200, 1500]\n" + FAST.replace(
+        "speed_mm_s = 1500\n\n[calibration]", "\n[calibration]")
+    spec, text = sweep.load_spec(write_spec(tmp_path, spec_text))
+    out = tmp_path / "out"
+    executor = LocalExecutor(2)
+    try:
+        report = sweep.run_sweep(spec, text, out, executor)
+    finally:
+        executor.close()
+    assert report.executed_runs == 4 and report.executed_calibrations == 1
+    rows = read_csv(out / "results.csv")
+    assert len(rows) == 4 * len(RULE_NAMES)
+    for column in ("seed", "speed_mm_s", "path", "rule", "x_mm", "y_mm", "error_mm",
+                   "theta_error_deg", "track_width_m", "s_left", "s_right", "slip_mean",
+                   "slip_p95", "travelled_m", "status", "reason", "wall_time_s", "run_id"):
+        assert column in rows[0], column
+    assert {r["rule"] for r in rows} == set(RULE_NAMES)
+    assert all(r["status"] in ("stopped", "lost", "timeout") for r in rows)
+    assert all(float(r["travelled_m"]) > 5.0 for r in rows)
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "results.parquet")
+    assert table.num_rows == len(rows)
+    assert table.column("error_mm").to_pylist() == pytest.approx(
+        [float(r["error_mm"]) for r in rows])
+    summary = json.loads((out / "summary.json").read_text())
+    assert {e["rule"] for e in summary["by"]["speed_mm_s"]} <= set(RULE_NAMES)
+    assert "| speed_mm_s |" in (out / "summary.md").read_text()
+    for png in ("error_vs_speed.png", "error_vs_friction.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "spec.toml").read_text() == spec_text
+
+
+def _sweep_cmd(spec: Path, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "rover_sim.cli", "sweep", str(spec), "--out", str(out), *extra]
+
+
+def _files(out: Path) -> dict[str, tuple[int, int]]:
+    return {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (out / "runs").glob("*.json")}
+
+
+def test_resume_after_sigkill_loses_and_repeats_nothing(tmp_path):
+    spec_path = write_spec(tmp_path, "[grid]\nseed = [1, 2, 3]\n" + FAST)
+    out = tmp_path / "out"
+    env = {**os.environ, "MUJOCO_GL": "disable"}
+    proc = subprocess.Popen(_sweep_cmd(spec_path, out, "--jobs", "1"), env=env,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not list((out / "runs").glob("*.json")):
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline, "no run finished in 60 s"
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    proc.stderr.close()
+    # the orphaned worker notices its parent is gone and exits (no process left in the group)
+    deadline = time.monotonic() + 15
+    while True:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        assert time.monotonic() < deadline, "worker processes outlived the killed sweep"
+        time.sleep(0.1)
+    before = _files(out)
+    assert 1 <= len(before) < 3
+    assert not (out / "results.csv").exists()
+
+    second = subprocess.run(_sweep_cmd(spec_path, out, "--jobs", "2"), env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert second.returncode == 0, second.stderr
+    assert f"3 runs ({len(before)} already done), 1 calibration(s) (0 to run)" in second.stderr
+    after = _files(out)
+    assert len(after) == 3
+    for name, stamp in before.items():  # finished runs were neither rerun nor rewritten
+        assert after[name] == stamp
+        assert name.removesuffix(".json") not in second.stderr
+    plan = sweep.make_plan(sweep.load_spec(spec_path)[0])
+    rows = read_csv(out / "results.csv")
+    counts = {r.run_id: sum(row["run_id"] == r.run_id for row in rows) for r in plan.runs}
+    assert counts == {r.run_id: len(RULE_NAMES) for r in plan.runs}
+
+    third = subprocess.run(_sweep_cmd(spec_path, out), env=env, capture_output=True, text=True,
+                           timeout=60)
+    assert third.returncode == 0, third.stderr
+    assert "3 runs (3 already done)" in third.stderr
+    assert _files(out) == after
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[grid]\nfrictoin = [0.5]\n", "unknown parameter 'frictoin' (did you mean 'friction'?)"),
+    ("[grid]\nseed = []\n", "[grid] seed is an empty list"),
+    ("[grid]\nspeed_mm_s = [100, 5000]\n", "speed_mm_s must be within 50-1500 mm/s"),
+    ("[grid]\nfriction = [0.5, -1.0]\n", "friction must be a positive number"),
+    ("[grid]\ntimestep_s = [0.003]\n", "must divide the physics rate"),
+    ("[grid]\nseed = 3\n", "[grid] seed must be a list of values"),
+    ("grid = [1, 2]\n", "grid must be a table"),
+    ("[grdi]\nseed = [1]\n", "unknown top-level key 'grdi'"),
+    ("seed = [1]\n", "run parameters go under [grid] or [fixed]"),
+    ("[grid]\nfriction = [0.5]\n[fixed]\ntrack.friction = 0.4\n", "sets the same parameter"),
+    ("[grid]\nseed = [1, 1]\n", "lists a value twice"),
+    ("[fixed]\nseed = [1, 2]\n", "must be a single value"),
+    ("[grid]\nseed = [1]\n[calibration]\nfriction = 0.3\n", "[calibration] 'friction' cannot"),
+    ("[grid]\nseed = [1\n", "not valid TOML"),
+    ("", "needs a [grid]"),
+])
+def test_bad_spec_is_refused_with_one_line(tmp_path, capsys, text, message):
+    out = tmp_path / "out"
+    rc = cli.main(["sweep", str(write_spec(tmp_path, text)), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("rover-sim sweep: error: "), err
+    assert message in err
+    assert not out.exists()  # refused before anything ran
+
+
+def test_bad_input_at_the_entry_point_prints_no_traceback(tmp_path):
+    bad = write_spec(tmp_path, "[grid]\nspeed_mm_s = [5000]\n")
+    res = subprocess.run(_sweep_cmd(bad, tmp_path / "out"), capture_output=True, text=True)
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") == 1
+
+
+def test_out_dir_of_another_spec_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "spec.toml").write_text("[grid]\nseed = [1, 2]\n")
+    rc = cli.main(["sweep", str(write_spec(tmp_path, "[grid]\nseed = [1, 3]\n")), "--out",
+                   str(out)])
+    assert rc == 2 and "made from a different spec" in capsys.readouterr().err
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    rc = cli.main(["sweep", str(write_spec(tmp_path, "[grid]\nseed = [1]\n")), "--out",
+                   str(other)])
+    assert rc == 2 and "holds no sweep" in capsys.readouterr().err
+    rc = cli.main(["sweep", str(write_spec(tmp_path, "[grid]\nseed = [1]\n")), "--out",
+                   str(tmp_path / "x"), "--jobs", "0"])
+    assert rc == 2 and "--jobs must be a positive integer" in capsys.readouterr().err
+
+
+def test_diverging_physics_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path):
+    # A rolling resistance of 1000 x the normal load at a 50 ms step blows the physics up in
+    # a few steps; its setting's calibration fails, so its run is recorded as failed.
+    text = ("[grid]\nrolling_resistance = [0.06, 1000.0]\n"
+            "[fixed]\ntimestep_s = 0.05\ncontrol_rate_hz = 20\npath = \"straight\"\n"
+            "speed_mm_s = 1500\n[calibration]\nspeed_mm_s = 1500\n")
+    spec, spec_text = sweep.load_spec(write_spec(tmp_path, text))
+    out = tmp_path / "out"
+    executor = LocalExecutor(2)
+    try:
+        report = sweep.run_sweep(spec, spec_text, out, executor)
+    finally:
+        executor.close()
+    assert report.failed_runs == 1
+    rows = read_csv(out / "results.csv")
+    assert len(rows) == 2 * len(RULE_NAMES)
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert {r["rolling_resistance"] for r in failed} == {"1000.0"}
+    assert all(r["reason"].startswith("calibration failed: ") and r["error_mm"] == ""
+               for r in failed)
+    healthy = [r for r in rows if r["rolling_resistance"] == "0.06"]
+    assert all(r["status"] != "failed" and float(r["error_mm"]) >= 0 for r in healthy)
+
+
+def test_run_task_records_divergence_and_mujoco_warnings(monkeypatch):
+    import rover_sim.runner
+
+    config = sweep.make_plan(sweep.parse_spec("[grid]\nseed = [1]\n")).runs[0].config
+    payload = {"config": config, "track_widths": {"baseline": 0.9, "er1": 0.8}}
+
+    def diverge(cfg, **_):
+        raise FloatingPointError("physics diverged (NaN state)")
+
+    monkeypatch.setattr(rover_sim.runner, "simulate", diverge)
+    result = sweep.run_task(payload)
+    assert result["status"] == "failed"
+    assert result["reason"] == "FloatingPointError: physics diverged (NaN state)"
+
+    class Warned:
+        info = {"mujoco_warnings": ["mjWARN_BADQACC"], "status": "stopped"}
+
+    monkeypatch.setattr(rover_sim.runner, "simulate", lambda cfg, **_: Warned())
+    for task in (sweep.run_task, sweep.calibration_task):
+        result = task(payload)
+        assert (result["status"], result["reason"]) == ("failed", "MuJoCo warnings: "
+                                                                  "mjWARN_BADQACC")
+
+
+def test_missing_ray_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ValueError, match=r"pip install -e '\.\[ray\]'"):
+        RayExecutor(2)
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_and_local_executors_give_identical_results(tmp_path, local_ray):
+    spec, text = sweep.load_spec(write_spec(tmp_path, "[grid]\nseed = [3, 4]\n" + FAST))
+    tables = {}
+    for name, make in (("local", lambda: LocalExecutor(2)), ("ray", lambda: RayExecutor(2))):
+        executor = make()
+        try:
+            sweep.run_sweep(spec, text, tmp_path / name, executor)
+        finally:
+            executor.close()
+        rows = read_csv(tmp_path / name / "results.csv")
+        tables[name] = [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]
+        assert len(rows) == 2 * len(RULE_NAMES)
+    assert tables["ray"] == tables["local"]
+    assert sorted(os.listdir(tmp_path / "ray" / "runs")) == sorted(
+        os.listdir(tmp_path / "local" / "runs"))
