@@ -119,10 +119,11 @@ class DriveTrainConfig:
     extra_friction_nm: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("gearbox_friction_nm", "gearbox_damping_nms", "rotor_inertia_kgm2"):
+        for name in ("gearbox_friction_nm", "gearbox_damping_nms"):
             if getattr(self, name) is not None:
                 _non_negative(self, name)
-        for name in ("stall_torque_nm", "noload_speed_rad_s", "current_limit_nm"):
+        for name in ("rotor_inertia_kgm2", "stall_torque_nm", "noload_speed_rad_s",
+                     "current_limit_nm"):
             if getattr(self, name) is not None:
                 _positive(self, name)
         _non_negative(self, "gearbox_friction_spread")
@@ -278,6 +279,10 @@ def _build(cls: type, data: dict[str, Any], where: str):
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
+    types = {f.name: str(f.type) for f in dataclasses.fields(cls)}
+    for key, value in data.items():  # 100 and 100.0 are the same speed
+        if "float" in types[key] and isinstance(value, int) and not isinstance(value, bool):
+            data[key] = float(value)
     try:
         return cls(**data)
     except TypeError as exc:  # wrong types reaching arithmetic in __post_init__

@@ -160,11 +160,12 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
             angles = sim.wheel_angles()
             record(row, cmd_rates, angles, encoders.counts(angles))
             row += 1
-        if progress is not None and k * dt_control >= next_progress * nominal:
-            progress(min(k * dt_control / nominal, 0.99))
-            next_progress += 0.05
-        if not np.isfinite(sim.data.qpos[0]):
-            raise FloatingPointError("physics diverged (NaN state)")
+            if sim.diverged():
+                raise FloatingPointError(f"physics diverged at t = {sim.time:.2f} s "
+                                         f"(MuJoCo: {', '.join(sim.warnings())})")
+            if progress is not None and k * dt_control >= next_progress * nominal:
+                progress(min(k * dt_control / nominal, 0.99))
+                next_progress += 0.05
     if k % every != 0:  # a last, partial interval ends the log where the robot stopped
         angles = sim.wheel_angles()
         record(row, cmd_rates, angles, encoders.counts(angles))

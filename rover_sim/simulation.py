@@ -20,6 +20,8 @@ from controllers.plant import WheelPlant
 from rover_sim.config import WHEELS, RunConfig
 from rover_sim.track import Heightfield, make_heightfield
 
+_BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
+              int(mujoco.mjtWarning.mjWARN_BADQACC)]
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "pioneer_at"
 SCENE_XML = MODEL_DIR / "scene.xml"
 
@@ -67,9 +69,9 @@ def build_spec(
         base = joint.frictionloss if dt.gearbox_friction_nm is None else dt.gearbox_friction_nm
         joint.frictionloss = _g6(base * (1.0 + spread[k]) + dt.extra_friction_nm.get(wheel, 0.0))
         if dt.gearbox_damping_nms is not None:
-            joint.damping = [dt.gearbox_damping_nms]
+            joint.damping = [float(dt.gearbox_damping_nms)]
         if dt.rotor_inertia_kgm2 is not None:
-            joint.armature = dt.rotor_inertia_kgm2
+            joint.armature = float(dt.rotor_inertia_kgm2)
         act = spec.actuator(wheel)
         stall = act.gainprm[0] if dt.stall_torque_nm is None else dt.stall_torque_nm
         if dt.stall_torque_nm is not None or dt.noload_speed_rad_s is not None:
@@ -85,6 +87,14 @@ def build_spec(
         if dt.current_limit_nm is not None:
             act.forcerange = [-dt.current_limit_nm, dt.current_limit_nm]
     return spec, field
+
+
+def _strided(indices: list[int]) -> slice:
+    """Equally spaced indices as a slice (so that indexing gives a view), else ValueError."""
+    step = indices[1] - indices[0]
+    if step <= 0 or any(b - a != step for a, b in zip(indices, indices[1:], strict=False)):
+        raise ValueError(f"model layout: indices {indices} are not equally spaced")
+    return slice(indices[0], indices[-1] + 1, step)
 
 
 def _g6(value: float) -> float:
@@ -122,14 +132,16 @@ class Simulation:
         rate_ids = [adr(f"rate_{w}", 1).start for w in WHEELS]
         load_ids = [adr(f"load_{w}", 1).start for w in WHEELS]
         hub_ids = [adr(f"hubvel_{w}", 3).start for w in WHEELS]
-        self._angle_idx = np.array(angle_ids)
-        self._rate_idx = np.array(rate_ids)
-        self._load_idx = np.array(load_ids)
-        self._hub_x_idx = np.array(hub_ids)  # x component: along the chassis
-        self._wheel_body = np.array(
-            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}") for w in WHEELS]
-        )
+        wheel_body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}") for w in WHEELS]
+        d = self.data
+        # Views into MuJoCo's arrays (no copies, no fancy indexing in the control loop).
+        self._angles = d.sensordata[_strided(angle_ids)]
+        self._rates = d.sensordata[_strided(rate_ids)]
+        self._loads = d.sensordata[_strided(load_ids)]
+        self._hub_x = d.sensordata[_strided(hub_ids)]  # x component: along the chassis
+        self._wheel_xfrc = d.xfrc_applied[_strided(wheel_body), :3]
         self._chassis_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chassis")
+        self._chassis_x_axis = d.xmat[self._chassis_body, 0::3]  # first column of the rotation
         self._c_rr = config.track.rolling_resistance
         self.geometry = wheel_geometry(m)
         mujoco.mj_forward(m, self.data)
@@ -148,14 +160,11 @@ class Simulation:
     def _apply_rolling_resistance(self) -> None:
         """Compaction resistance F = c_rr * N at each hub, against the hub's motion along the
         chassis x axis (held over the control period; N from the tyre's touch sensor)."""
-        d = self.data
-        s = d.sensordata
-        load = s[self._load_idx]
-        v = s[self._hub_x_idx]
         # tanh: a smooth sign, so that a standing wheel feels no force (1 cm/s transition).
-        mag = -self._c_rr * load * np.tanh(v / 0.01)
-        axis = d.xmat[self._chassis_body].reshape(3, 3)[:, 0]
-        d.xfrc_applied[self._wheel_body, :3] = mag[:, None] * axis[None, :]
+        mag = np.tanh(self._hub_x * 100.0)
+        mag *= self._loads
+        mag *= -self._c_rr
+        np.multiply.outer(mag, self._chassis_x_axis, out=self._wheel_xfrc)
 
     # --- read-outs ----------------------------------------------------------------------------
     @property
@@ -164,19 +173,19 @@ class Simulation:
 
     def wheel_angles(self) -> np.ndarray:
         """(4,) hinge positions, rad, as MuJoCo reports them."""
-        return self.data.sensordata[self._angle_idx]
+        return self._angles.copy()
 
     def wheel_rates(self) -> np.ndarray:
         """(4,) hinge velocities, rad/s (truth: the controller never sees these)."""
-        return self.data.sensordata[self._rate_idx]
+        return self._rates.copy()
 
     def hub_speeds(self) -> np.ndarray:
         """(4,) ground speed of each hub along the chassis x axis, m/s."""
-        return self.data.sensordata[self._hub_x_idx]
+        return self._hub_x.copy()
 
     def wheel_loads(self) -> np.ndarray:
         """(4,) contact normal force on each tyre, N."""
-        return self.data.sensordata[self._load_idx]
+        return self._loads.copy()
 
     def body_rate_z(self) -> float:
         """Yaw rate about the chassis z axis at the IMU, rad/s (what a strapdown gyro sees)."""
@@ -212,6 +221,11 @@ class Simulation:
             for i, n in enumerate(self.data.warning.number)
             if n > 0
         ]
+
+    def diverged(self) -> bool:
+        """True once the state is not finite or MuJoCo had to reset a bad state."""
+        number = self.data.warning.number
+        return bool(number[_BAD_STATE].any()) or not np.isfinite(self.data.qpos[:3]).all()
 
     def to_xml(self) -> str:
         """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""

@@ -1,0 +1,72 @@
+"""Cross-coupled control in the simulator (paper Section 2.2, Figure 7): what it buys over PID."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from experiments.evaluation import run_statistics
+from rover_sim.config import RunConfig
+from rover_sim.runner import simulate
+
+
+def _pair_error_rad(result, front: str, back: str) -> np.ndarray:
+    """theta_front - theta_back from the encoder log, relative to the start, rad."""
+    log = result.log
+    d = (log[front] - log[back]) - (log[front][0] - log[back][0])
+    return d * 2 * math.pi / result.info["counts_per_rev"]
+
+
+def _mean_s(result) -> float:
+    stats = run_statistics(result.log, result.truth)
+    return (stats["s_left"] + stats["s_right"]) / 2
+
+
+@pytest.fixture(scope="module")
+def winding_100():
+    """Winding path at 100 mm/s, PID and CCC, for three seeds (the default 0 and two others)."""
+    return {
+        (controller, seed): simulate(RunConfig(path="winding", speed_mm_s=100.0,
+                                               controller=controller, seed=seed))
+        for seed in (0, 1, 2)
+        for controller in ("pid", "ccc")
+    }
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ccc_lowers_effectiveness_s_at_low_speed(winding_100, seed):
+    """Figure 7: S (Eq. 5-7) is lower under CCC than under PID on the winding path."""
+    assert _mean_s(winding_100["ccc", seed]) < _mean_s(winding_100["pid", seed])
+
+
+def test_ccc_keeps_a_stiff_wheel_with_its_partner():
+    """A worn gearbox (1.5 N m extra dry friction on the left-back wheel): CCC speeds the stiff
+    wheel up to its partner, so the side's front/back count difference stays smaller."""
+    spread = {}
+    for controller in ("pid", "ccc"):
+        config = RunConfig(path="straight", speed_mm_s=200.0, controller=controller, seed=3)
+        config = config.with_overrides({"extra_friction_nm": {"lb": 1.5}})
+        d = _pair_error_rad(simulate(config), "lf", "lb")
+        spread[controller] = float(np.sqrt(np.mean(d**2)))
+    assert spread["ccc"] < 0.95 * spread["pid"], spread
+
+
+@pytest.mark.parametrize(
+    "path,speed", [("winding", 100.0), ("winding", 600.0), ("straight", 1500.0)]
+)
+def test_ccc_synchronisation_error_stays_bounded(winding_100, path, speed):
+    """At every tested speed the front/back synchronisation error stays bounded and does not
+    grow over the run: its RMS in the last third is not above that of the first third."""
+    if (path, speed) == ("winding", 100.0):
+        result = winding_100["ccc", 0]
+    else:
+        result = simulate(RunConfig(path=path, speed_mm_s=speed, controller="ccc", seed=0))
+    assert result.info["status"] == "stopped"
+    for front, back in (("lf", "lb"), ("rf", "rb")):
+        e = _pair_error_rad(result, front, back)
+        first, _, last = np.array_split(e, 3)
+        early, late = np.sqrt(np.mean(first**2)), np.sqrt(np.mean(last**2))
+        assert np.abs(e).max() < 1.0  # rad: a sixth of a wheel turn at most
+        assert late <= 1.5 * max(early, 0.02), (front, back, early, late)
