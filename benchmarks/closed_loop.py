@@ -1,10 +1,14 @@
 """Benchmark: the closed-loop run (driver, controller, sensors, logging) against bare mj_step.
 
 Target (issue 2): the closed loop keeps at least 85 % of the steps per second of a bare
-``mujoco.mj_step`` loop on the same ``model.xml``. The bare loop replays the closed loop's own
-inputs (motor commands and rolling-resistance forces, recorded per control period) open loop, so
-both step the same kind of contact load. Both are measured in this one process, alternating,
-best of --repeat, so machine load affects both alike.
+``mujoco.mj_step`` loop on the same ``model.xml``.
+
+The cost of a physics step depends on the contacts (a turning skid-steer on sand makes more than
+one standing still), so the bare loop must step the same states. The closed-loop run records
+MuJoCo's integration state (qpos, qvel, ctrl, applied forces, warm start) before each control
+period; the bare loop loads ``model.xml`` written by that run, restores each recorded state with
+``mj_setState`` and calls ``mj_step`` once per physics step. Both are timed in this one process,
+alternating, best of --repeat, so machine load affects both alike.
 
     python benchmarks/closed_loop.py [--path winding] [--speed 400] [--controller pid]
 """
@@ -22,45 +26,47 @@ import numpy as np
 from rover_sim.config import RunConfig
 from rover_sim.run_files import write_run
 from rover_sim.runner import simulate
-from rover_sim.simulation import Simulation
+
+STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-class Recorder:
-    """Wraps ``Simulation.control_step`` to keep each period's ctrl and applied forces."""
+class StateRecorder:
+    """Records the integration state before every ``mj_step`` call of a run."""
 
     def __init__(self):
-        self.ctrl, self.xfrc = [], []
-        self._original = Simulation.control_step
+        self.states: list[np.ndarray] = []
+        self.nsteps: list[int] = []
+        self._original = mujoco.mj_step
 
     def __enter__(self):
-        recorder = self
+        original, states, nsteps = self._original, self.states, self.nsteps
 
-        def control_step(sim, u):
-            recorder._original(sim, u)
-            recorder.ctrl.append(sim.data.ctrl.copy())
-            recorder.xfrc.append(sim.data.xfrc_applied.copy())
+        def mj_step(model, data, nstep=1):
+            state = np.empty(mujoco.mj_stateSize(model, STATE))
+            mujoco.mj_getState(model, data, state, STATE)
+            states.append(state)
+            nsteps.append(nstep)
+            original(model, data, nstep)
 
-        Simulation.control_step = control_step
+        mujoco.mj_step = mj_step
         return self
 
     def __exit__(self, *exc):
-        Simulation.control_step = self._original
+        mujoco.mj_step = self._original
 
 
-def bare_steps_per_second(model_xml: Path, ctrl: np.ndarray, xfrc: np.ndarray,
-                          nstep: int) -> tuple[float, int]:
-    """A bare loop: mj_step one step at a time, inputs replayed per control period."""
+def bare_steps_per_second(model_xml: Path, states: list[np.ndarray], nsteps: list[int]) -> float:
+    """Bare stepping of ``model.xml`` from the recorded states, one mj_step call per step."""
     model = mujoco.MjModel.from_xml_path(str(model_xml))
     data = mujoco.MjData(model)
     steps = 0
     t0 = time.perf_counter()
-    for u, f in zip(ctrl, xfrc, strict=True):
-        data.ctrl[:] = u
-        data.xfrc_applied[:] = f
-        for _ in range(nstep):
+    for state, n in zip(states, nsteps, strict=True):
+        mujoco.mj_setState(model, data, state, STATE)
+        for _ in range(n):
             mujoco.mj_step(model, data)
-        steps += nstep
-    return steps / (time.perf_counter() - t0), steps
+        steps += n
+    return steps / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -75,17 +81,16 @@ def main() -> None:
     closed, bare = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
-            with Recorder() as rec:
-                result = simulate(config)
+            result = simulate(config)  # the measured run: no recording hooks
             steps = result.info["physics_steps"]
             closed.append(steps / result.info["wall_time_s"])
             if i == 0:
-                run_dir = write_run(result, Path(tmp) / "run")
-            rate, _ = bare_steps_per_second(run_dir / "model.xml", np.array(rec.ctrl),
-                                            np.array(rec.xfrc), config.physics_steps_per_control)
-            bare.append(rate)
-            print(f"repeat {i + 1}: closed loop {closed[-1]:8.0f} steps/s, bare mj_step "
-                  f"{bare[-1]:8.0f} steps/s, ratio {closed[-1] / bare[-1]:.3f}", flush=True)
+                with StateRecorder() as rec:
+                    recorded = simulate(config)
+                run_dir = write_run(recorded, Path(tmp) / "run")
+            bare.append(bare_steps_per_second(run_dir / "model.xml", rec.states, rec.nsteps))
+            print(f"repeat {i + 1}: closed loop {closed[-1]:7.0f} steps/s, bare mj_step "
+                  f"{bare[-1]:7.0f} steps/s, ratio {closed[-1] / bare[-1]:.3f}", flush=True)
     ratios = np.array(closed) / np.array(bare)
     print(f"{args.path} {args.speed:g} mm/s {args.controller}: {steps} physics steps per run; "
           f"best closed loop {max(closed):.0f} steps/s, best bare {max(bare):.0f} steps/s, "

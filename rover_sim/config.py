@@ -164,6 +164,9 @@ class RunConfig:
       timestep_s: physics step. control_rate_hz: wheel controller and gyro output rate (must be
         an integer divisor of the physics rate). sample_rate_hz: odometry sampling rate of the
         log (an integer divisor of the control rate); 10 Hz is the Pioneer's 100 ms cycle.
+        operator_rate_hz: how often the driver (the paper's radio-control operator) updates its
+        commands (an integer divisor of the control rate); 20 Hz, faster than a human's
+        visual-motor loop and as fast as hobby radio links refresh.
     """
 
     path: str = "straight"
@@ -179,6 +182,7 @@ class RunConfig:
     timestep_s: float = 0.005
     control_rate_hz: float = 100.0
     sample_rate_hz: float = 10.0
+    operator_rate_hz: float = 20.0
     track: TrackConfig = field(default_factory=TrackConfig)
     drive_train: DriveTrainConfig = field(default_factory=DriveTrainConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
@@ -191,7 +195,8 @@ class RunConfig:
             raise ValueError(
                 f"unknown controller {self.controller!r}; choose from {', '.join(CONTROLLER_NAMES)}"
             )
-        _positive(self, "speed_mm_s", "timestep_s", "control_rate_hz", "sample_rate_hz")
+        _positive(self, "speed_mm_s", "timestep_s", "control_rate_hz", "sample_rate_hz",
+                  "operator_rate_hz")
         if not 50.0 <= self.speed_mm_s <= 1500.0:
             raise ValueError(f"speed_mm_s must be within 50-1500 mm/s, got {self.speed_mm_s:g}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
@@ -205,6 +210,7 @@ class RunConfig:
         _positive(self, "firmware_track_width_m", "controller_bandwidth_rad_s", "coupling_ratio",
                   "controller_integral_ratio")
         _ = self.physics_steps_per_control, self.control_steps_per_sample  # validates ratios
+        _ = self.control_steps_per_operator
 
     @property
     def physics_steps_per_control(self) -> int:
@@ -214,6 +220,11 @@ class RunConfig:
     @property
     def control_steps_per_sample(self) -> int:
         return _integer_ratio(self.control_rate_hz, self.sample_rate_hz, "sample_rate_hz",
+                              "control_rate_hz")
+
+    @property
+    def control_steps_per_operator(self) -> int:
+        return _integer_ratio(self.control_rate_hz, self.operator_rate_hz, "operator_rate_hz",
                               "control_rate_hz")
 
     def to_dict(self) -> dict[str, Any]:

@@ -141,20 +141,22 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     done = False
     next_progress = 0.05
     cmd_rates = zero
+    operator_every = config.control_steps_per_operator
+    control_step, body_rate_z, wheel_angles = sim.control_step, sim.body_rate_z, sim.wheel_angles
+    count_list, gyro_step = encoders.count_list, gyro.step
     while not done:
         if k >= max_control:
             break
-        x, y, yaw = sim.pose()
-        dx, dy = x - x0, y - y0
-        v, omega, done = driver.command(
-            c0 * dx + s0 * dy, -s0 * dx + c0 * dy, yaw - yaw0, k * dt_control
-        )
-        cmd_rates = wheel_rates_from_twist(v, omega, r, b_fw)
-        angles = sim.wheel_angles()
-        c = encoders.counts(angles)
-        u = controller(cmd_rates, c * rad_per_count)
-        sim.control_step(u)
-        gyro.step(sim.body_rate_z())
+        if k % operator_every == 0:
+            x, y, yaw = sim.pose()
+            dx, dy = x - x0, y - y0
+            v, omega, done = driver.command(
+                c0 * dx + s0 * dy, -s0 * dx + c0 * dy, yaw - yaw0, k * dt_control
+            )
+            cmd_rates = wheel_rates_from_twist(v, omega, r, b_fw)
+        u = controller(cmd_rates, [n * rad_per_count for n in count_list(wheel_angles())])
+        control_step(u)
+        gyro_step(body_rate_z())
         k += 1
         if k % every == 0:
             angles = sim.wheel_angles()

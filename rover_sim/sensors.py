@@ -84,6 +84,7 @@ class Encoders:
         phases = rng.uniform(0.0, 1.0, self.n_wheels)
         phases.setflags(write=False)
         self._phases = phases
+        self._phase_list = phases.tolist()
 
     @property
     def phases(self) -> np.ndarray:
@@ -103,6 +104,13 @@ class Encoders:
         if a.ndim == 0 or a.shape[-1] != self.n_wheels:
             raise ValueError(f"angles must have shape (..., {self.n_wheels}), got {a.shape}")
         return np.floor(a * self._cpr / _TWO_PI + self._phases).astype(np.int64)
+
+    def count_list(self, angles: np.ndarray) -> list[int]:
+        """``counts`` for one (n_wheels,) sample as a list of ints: the same formula in scalar
+        IEEE arithmetic (bit-identical results), cheaper in a 100 Hz Python loop."""
+        cpr = self._cpr
+        return [math.floor(a * cpr / _TWO_PI + p)
+                for a, p in zip(angles.tolist(), self._phase_list, strict=True)]
 
     def metres_per_count(self, wheel_radius: float) -> float:
         """Wheel travel per count, m, for a wheel of radius ``wheel_radius`` (m)."""

@@ -161,10 +161,13 @@ class Simulation:
         """Compaction resistance F = c_rr * N at each hub, against the hub's motion along the
         chassis x axis (held over the control period; N from the tyre's touch sensor)."""
         # tanh: a smooth sign, so that a standing wheel feels no force (1 cm/s transition).
-        mag = np.tanh(self._hub_x * 100.0)
-        mag *= self._loads
-        mag *= -self._c_rr
-        np.multiply.outer(mag, self._chassis_x_axis, out=self._wheel_xfrc)
+        # Scalar Python on four wheels costs less here than numpy calls on 4-element arrays.
+        ax, ay, az = self._chassis_x_axis.tolist()
+        out = self._wheel_xfrc
+        c = -self._c_rr
+        for j, (v, n) in enumerate(zip(self._hub_x.tolist(), self._loads.tolist(), strict=True)):
+            f = c * n * math.tanh(100.0 * v)
+            out[j] = (f * ax, f * ay, f * az)
 
     # --- read-outs ----------------------------------------------------------------------------
     @property

@@ -313,3 +313,11 @@ def test_allan_deviation_refuses_bad_taus() -> None:
 
 def test_mean_rates() -> None:
     np.testing.assert_allclose(mean_rates(np.array([1.0, 3.0, 3.0]), 0.5, 0.5), [1.0, 4.0, 0.0])
+
+
+def test_count_list_is_bit_identical_to_counts():
+    """The scalar path used in the control loop gives exactly the vectorised counts."""
+    enc = Encoders(EncoderConfig(), 4, np.random.default_rng(5))
+    angles = np.random.default_rng(6).normal(0.0, 500.0, (20000, 4))
+    for a in angles:
+        assert enc.count_list(a) == enc.counts(a).tolist()
