@@ -114,20 +114,33 @@ class PIDController:
         self._prev = np.zeros(N_WHEELS)
         self._delta = np.zeros(N_WHEELS)
         self._rate = np.zeros(N_WHEELS)
+        # The scalar path (see __call__) keeps its state in Python lists instead.
+        self._scalar = type(self) is PIDController and self._beta == 1.0
+        self._lists: tuple[list[float], list[float], list[float], list[float]] | None = None
+
+    def _sync(self) -> None:
+        """Copy the scalar path's state into the arrays (for the read-outs)."""
+        if self._lists is not None:
+            ref, integral, prev, delta = self._lists
+            self._ref, self._integral = np.array(ref), np.array(integral)
+            self._prev, self._delta = np.array(prev), np.array(delta)
 
     @property
     def reference_angle(self) -> np.ndarray:
         """theta* (4,), rad."""
+        self._sync()
         return self._ref.copy()
 
     @property
     def integral(self) -> np.ndarray:
         """Integral of the following error (4,), rad s."""
+        self._sync()
         return self._integral.copy()
 
     @property
     def rate_estimate(self) -> np.ndarray:
         """w^ (4,), the (filtered) first-difference wheel rate, rad/s."""
+        self._sync()
         return self._delta / self.dt if self._beta == 1.0 else self._rate.copy()
 
     def _wheel_terms(self, cmd: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -165,6 +178,8 @@ class PIDController:
         return np.clip(v, -1.0, 1.0), hold
 
     def __call__(self, commanded_rate: Any, measured_angle: Any) -> np.ndarray:
+        if self._scalar:
+            return self._call_scalar(commanded_rate, measured_angle)
         cmd, theta = check_inputs(commanded_rate, measured_angle)
         v, e = self._wheel_terms(cmd, theta)
         trial = self._integral + e * self.dt
@@ -173,3 +188,42 @@ class PIDController:
             self._integral = trial
             return v
         return self._clip_with_anti_windup(v, e, trial)[0]
+
+    def _call_scalar(self, commanded_rate: Any, measured_angle: Any) -> np.ndarray:
+        """The same arithmetic as the vector path, in scalar floats: on four wheels a numpy call
+        costs more than the operation it performs, and this runs 100 times per simulated second.
+        (Identical up to floating-point rounding; tests compare both paths.)"""
+        cmd = [float(x) for x in commanded_rate]
+        theta = [float(x) for x in measured_angle]
+        if len(cmd) != N_WHEELS or len(theta) != N_WHEELS:
+            raise ValueError(
+                f"commanded_rate and measured_angle must have shape (4,), got {len(cmd)} and "
+                f"{len(theta)} values"
+            )
+        if self._lists is None:
+            self._lists = (list(theta), [0.0] * N_WHEELS, list(theta), [0.0] * N_WHEELS)
+        ref, integral, prev, delta = self._lists
+        g, dt = self.wheel_gains, self.dt
+        kp, ki, c_cmd, kd_dt = g.kp, g.ki, self._c_cmd, self._kd_over_dt
+        u = [0.0] * N_WHEELS
+        for i in range(N_WHEELS):
+            th = theta[i]
+            d = th - prev[i]
+            delta[i] = d
+            prev[i] = th
+            r = ref[i] + cmd[i] * dt
+            ref[i] = r
+            e = r - th
+            v = cmd[i] * c_cmd + kp * e - kd_dt * d
+            trial = integral[i] + e * dt
+            v += ki * trial
+            if v > 1.0 or v < -1.0:
+                if v * e > 0.0:  # held: the error pushes deeper into the limit
+                    v -= ki * (trial - integral[i])
+                else:
+                    integral[i] = trial
+                v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+            else:
+                integral[i] = trial
+            u[i] = v
+        return np.array(u)

@@ -57,6 +57,8 @@ class TrackConfig:
       impedance_min: solimp d0, the contact's impedance at first touch; low = soft loose sand.
         With 0.9 / 5 mm the wheels rest 0.1 mm deep (a hard floor); with 0.1 / 20 mm 5.5 mm deep
         and with 0.05 / 30 mm 8 mm deep (a tyre in loose sand sinks 5-15 mm).
+      friction_stiffness: MuJoCo's impratio, the ratio of the frictional to the normal contact
+        impedance: higher = less creep of a gripping tyre (its slip before it slides).
       footprints_per_m2, footprint_depth_m, footprint_length_m, footprint_width_m: the footstep
         depressions of Figure 5 (adult shoe print ~28 x 11 cm, 1-3 cm deep in loose sand).
       roughness_m, roughness_length_m: RMS height and correlation length of small irregularities
@@ -72,6 +74,7 @@ class TrackConfig:
     softness_timeconst_s: float = 0.02
     sinkage_m: float = 0.01
     impedance_min: float = 0.3
+    friction_stiffness: float = 10.0
     footprints_per_m2: float = 1.5
     footprint_depth_m: float = 0.02
     footprint_length_m: float = 0.28
@@ -81,7 +84,7 @@ class TrackConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "length_m", "width_m", "cell_m", "friction", "softness_timeconst_s",
-                  "sinkage_m", "impedance_min", "footprint_length_m", "footprint_width_m",
+                  "sinkage_m", "impedance_min", "friction_stiffness", "footprint_length_m", "footprint_width_m",
                   "roughness_length_m")
         _non_negative(self, "start_margin_m", "rolling_resistance", "footprints_per_m2",
                       "footprint_depth_m", "roughness_m")

@@ -252,7 +252,8 @@ def _shape_from_model(model) -> RoverShape:
     box = idx(mujoco.mjtObj.mjOBJ_GEOM, "chassis")
     wheels = np.array([model.body_pos[idx(mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}")] - site
                        for w in WHEELS])
-    tyre = model.geom_size[idx(mujoco.mjtObj.mjOBJ_GEOM, "wheel_lf")]
+    tyre_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "tyre_visual_lf")
+    tyre = model.geom_size[tyre_id if tyre_id >= 0 else idx(mujoco.mjtObj.mjOBJ_GEOM, "wheel_lf")]
     return RoverShape(model.geom_pos[box] - site, model.geom_size[box].copy(), wheels,
                       float(tyre[0]), float(tyre[1]))
 

@@ -142,7 +142,8 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     next_progress = 0.05
     cmd_rates = zero
     operator_every = config.control_steps_per_operator
-    control_step, body_rate_z, wheel_angles = sim.control_step, sim.body_rate_z, sim.wheel_angles
+    control_step, body_rate_z = sim.control_step, sim.body_rate_z
+    angles_now = sim.wheel_angles_view  # a live view: read, never written
     count_list, gyro_step = encoders.count_list, gyro.step
     while not done:
         if k >= max_control:
@@ -154,7 +155,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
                 c0 * dx + s0 * dy, -s0 * dx + c0 * dy, yaw - yaw0, k * dt_control
             )
             cmd_rates = wheel_rates_from_twist(v, omega, r, b_fw)
-        u = controller(cmd_rates, [n * rad_per_count for n in count_list(wheel_angles())])
+        u = controller(cmd_rates, [n * rad_per_count for n in count_list(angles_now)])
         control_step(u)
         gyro_step(body_rate_z())
         k += 1

@@ -44,6 +44,7 @@ def build_spec(
     """
     spec = mujoco.MjSpec.from_file(str(SCENE_XML))
     spec.option.timestep = config.timestep_s
+    spec.option.impratio = config.track.friction_stiffness
 
     field = make_heightfield(config.track, track_rng)
     hfield = spec.hfield("sand")
@@ -162,12 +163,11 @@ class Simulation:
         chassis x axis (held over the control period; N from the tyre's touch sensor)."""
         # tanh: a smooth sign, so that a standing wheel feels no force (1 cm/s transition).
         # Scalar Python on four wheels costs less here than numpy calls on 4-element arrays.
-        ax, ay, az = self._chassis_x_axis.tolist()
-        out = self._wheel_xfrc
         c = -self._c_rr
-        for j, (v, n) in enumerate(zip(self._hub_x.tolist(), self._loads.tolist(), strict=True)):
-            f = c * n * math.tanh(100.0 * v)
-            out[j] = (f * ax, f * ay, f * az)
+        tanh = math.tanh
+        forces = [c * n * tanh(100.0 * v)
+                  for v, n in zip(self._hub_x.tolist(), self._loads.tolist(), strict=True)]
+        np.multiply.outer(forces, self._chassis_x_axis, out=self._wheel_xfrc)
 
     # --- read-outs ----------------------------------------------------------------------------
     @property
@@ -177,6 +177,13 @@ class Simulation:
     def wheel_angles(self) -> np.ndarray:
         """(4,) hinge positions, rad, as MuJoCo reports them."""
         return self._angles.copy()
+
+    @property
+    def wheel_angles_view(self) -> np.ndarray:
+        """(4,) live read-only view of the hinge positions (no copy; changes as MuJoCo steps)."""
+        view = self._angles.view()
+        view.flags.writeable = False
+        return view
 
     def wheel_rates(self) -> np.ndarray:
         """(4,) hinge velocities, rad/s (truth: the controller never sees these)."""

@@ -369,3 +369,21 @@ def test_controllers_package_never_imports_mujoco_or_rover_sim():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_scalar_pid_path_matches_vector_path():
+    """The scalar fast path of PIDController computes what the vectorised path computes."""
+    from controllers.pid import PIDController
+
+    rng = np.random.default_rng(7)
+    fast, vector = PIDController(0.01), PIDController(0.01)
+    vector._scalar = False
+    theta = np.zeros(4)
+    cmd = rng.uniform(-6.0, 6.0, 4)
+    for k in range(3000):
+        if k % 50 == 0:
+            cmd = rng.uniform(-6.0, 6.0, 4)
+        theta = theta + rng.normal(0.0, 0.05, 4)  # includes saturation and anti-windup
+        np.testing.assert_allclose(fast(cmd, theta), vector(cmd, theta), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.integral, vector.integral, atol=1e-12)
+    np.testing.assert_allclose(fast.reference_angle, vector.reference_angle, atol=1e-12)

@@ -67,8 +67,10 @@ def test_saved_model_reloads_equal():
     assert reloaded.opt.timestep == sim.model.opt.timestep
 
 
+# A hard, flat, high-friction floor: no sinkage (a sunk wheel rolls on a smaller radius) and no
+# slip, so the encoder distance must equal the travelled distance.
 FLAT_GRIP = TrackConfig(friction=1.5, rolling_resistance=0.0, footprints_per_m2=0.0,
-                        roughness_m=0.0)
+                        roughness_m=0.0, impedance_min=0.9, sinkage_m=0.001)
 
 
 @pytest.fixture(scope="module")

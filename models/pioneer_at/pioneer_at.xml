@@ -16,8 +16,11 @@
       <default class="wheel">
         <!-- Gearbox seen at the wheel shaft: reflected rotor inertia, viscous and dry friction. -->
         <joint type="hinge" axis="0 1 0" armature="0.03" damping="0.02" frictionloss="0.4"/>
-        <!-- Hard rubber tyre, r = 0.111 m, width 0.075 m; its friction is the sand's (priority). -->
-        <geom type="cylinder" size="0.111 0.0375" euler="1.5707963267948966 0 0" mass="1.2"
+        <!-- Collision: a sphere of the tyre's radius 0.111 m. On a skid-steer the ground forces
+             act at the contact points under the hubs, which a sphere reproduces on the
+             centimetre-scale sand relief at half the cost of a cylinder-heightfield contact.
+             Its friction is the sand's (priority). The 0.075 m wide tyre is a visual cylinder. -->
+        <geom type="sphere" size="0.111" mass="1.2"
               material="tyre" contype="1" conaffinity="0" condim="3" group="3"/>
         <!-- Brushed DC motor + gearbox at the wheel shaft, normalized voltage u in [-1, 1]:
              tau = tau_stall * u - (tau_stall / omega_noload) * omega, |tau| <= current limit. -->
@@ -27,6 +30,10 @@
       <default class="tyre">
         <!-- Touch volume around the tyre: its sensor reads the wheel's contact normal force. -->
         <site type="cylinder" size="0.125 0.045" euler="1.5707963267948966 0 0" group="4"/>
+      </default>
+      <default class="tyre_visual">
+        <geom type="cylinder" size="0.111 0.0375" euler="1.5707963267948966 0 0" material="tyre"
+              contype="0" conaffinity="0" group="2" mass="0"/>
       </default>
       <default class="visual">
         <geom contype="0" conaffinity="0" group="2" mass="0"/>
@@ -56,24 +63,28 @@
       <body name="wheel_lf" pos="0.135 0.197 0">
         <joint name="lf" class="wheel"/>
         <geom name="wheel_lf" class="wheel"/>
+        <geom name="tyre_visual_lf" class="tyre_visual"/>
         <site name="tyre_lf" class="tyre"/>
         <geom name="hub_lf" class="visual" type="box" size="0.08 0.039 0.01" material="hub"/>
       </body>
       <body name="wheel_lb" pos="-0.134 0.197 0">
         <joint name="lb" class="wheel"/>
         <geom name="wheel_lb" class="wheel"/>
+        <geom name="tyre_visual_lb" class="tyre_visual"/>
         <site name="tyre_lb" class="tyre"/>
         <geom name="hub_lb" class="visual" type="box" size="0.08 0.039 0.01" material="hub"/>
       </body>
       <body name="wheel_rf" pos="0.135 -0.197 0">
         <joint name="rf" class="wheel"/>
         <geom name="wheel_rf" class="wheel"/>
+        <geom name="tyre_visual_rf" class="tyre_visual"/>
         <site name="tyre_rf" class="tyre"/>
         <geom name="hub_rf" class="visual" type="box" size="0.08 0.039 0.01" material="hub"/>
       </body>
       <body name="wheel_rb" pos="-0.134 -0.197 0">
         <joint name="rb" class="wheel"/>
         <geom name="wheel_rb" class="wheel"/>
+        <geom name="tyre_visual_rb" class="tyre_visual"/>
         <site name="tyre_rb" class="tyre"/>
         <geom name="hub_rb" class="visual" type="box" size="0.08 0.039 0.01" material="hub"/>
       </body>
