@@ -84,8 +84,8 @@ class TrackConfig:
 
     def __post_init__(self) -> None:
         _positive(self, "length_m", "width_m", "cell_m", "friction", "softness_timeconst_s",
-                  "sinkage_m", "impedance_min", "friction_stiffness", "footprint_length_m", "footprint_width_m",
-                  "roughness_length_m")
+                  "sinkage_m", "impedance_min", "friction_stiffness", "footprint_length_m",
+                  "footprint_width_m", "roughness_length_m")
         _non_negative(self, "start_margin_m", "rolling_resistance", "footprints_per_m2",
                       "footprint_depth_m", "roughness_m")
         if self.start_margin_m + 10.0 > self.length_m:
