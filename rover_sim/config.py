@@ -45,7 +45,8 @@ class TrackConfig:
         under the wheels; 4 cm resolves 10 cm-wide footprints.
       friction: sliding friction coefficient of tyre on sand. Dry quartz sand has an internal
         friction angle of 28-35 deg (tan = 0.53-0.70, Wong, Theory of Ground Vehicles); a rubber
-        tyre on loose sand slides below that. The paper calls it "a low traction surface".
+        tyre on loose sand slides at or below that. The paper calls it "a low traction surface".
+        0.55 from calibration (models/pioneer_at/README.md); 0.4-0.7 is the plausible range.
       rolling_resistance: coefficient of rolling resistance c_rr (resisting force / normal load)
         from compaction of the sand ahead of each wheel; 0.04-0.3 for tyres on sand (Wong;
         Gillespie, Fundamentals of Vehicle Dynamics). Applied as a horizontal force at each hub
@@ -69,7 +70,7 @@ class TrackConfig:
     width_m: float = 2.0
     start_margin_m: float = 1.0
     cell_m: float = 0.05
-    friction: float = 0.5
+    friction: float = 0.55
     rolling_resistance: float = 0.06
     softness_timeconst_s: float = 0.02
     sinkage_m: float = 0.01
@@ -166,7 +167,10 @@ class RunConfig:
         the geometric 0.394 m divided by the steering efficiency 0.7 (Mandow et al. 2007).
       timestep_s: physics step. control_rate_hz: wheel controller and gyro output rate (must be
         an integer divisor of the physics rate). sample_rate_hz: odometry sampling rate of the
-        log (an integer divisor of the control rate); 10 Hz is the Pioneer's 100 ms cycle.
+        log (an integer divisor of the control rate). The paper does not print it; its Section 2.1
+        example of "35 pulses" in an interval at 0.07 mm per pulse and a few hundred mm/s implies
+        50-100 Hz; 50 Hz (the Pioneer's own cycle is 100 ms, but the paper's onboard computer
+        sampled the added encoders itself).
         operator_rate_hz: how often the driver (the paper's radio-control operator) updates its
         commands (an integer divisor of the control rate); 20 Hz, faster than a human's
         visual-motor loop and as fast as hobby radio links refresh.
@@ -184,7 +188,7 @@ class RunConfig:
     firmware_track_width_m: float = 0.56
     timestep_s: float = 0.005
     control_rate_hz: float = 100.0
-    sample_rate_hz: float = 10.0
+    sample_rate_hz: float = 50.0
     operator_rate_hz: float = 20.0
     track: TrackConfig = field(default_factory=TrackConfig)
     drive_train: DriveTrainConfig = field(default_factory=DriveTrainConfig)

@@ -23,7 +23,7 @@
   <default>
     <default class="sand">
       <!-- priority 1: the sand alone defines the wheel-ground contact (friction, softness). -->
-      <geom type="hfield" priority="1" condim="3" friction="0.5 0.005 0.0001"
+      <geom type="hfield" priority="1" condim="3" friction="0.55 0.005 0.0001"
             solref="0.02 1" solimp="0.3 0.95 0.01 0.5 2" contype="0" conaffinity="1"
             material="sand"/>
     </default>
