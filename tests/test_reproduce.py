@@ -1,0 +1,116 @@
+"""`rover-sim reproduce` in its smoke mode: the whole pipeline, its files and their schema."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from experiments.paper import FIG7_SPEEDS, TABLE1_STRAIGHT_SPEEDS, TABLE1_WINDING_SPEEDS, plan
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rover_sim.cli", *args], capture_output=True,
+                          text=True, cwd=ROOT, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("reproduce") / "smoke"
+    result = _cli("reproduce", "--smoke", "--out", str(out), "--seed", "3")
+    assert result.returncode == 0, result.stderr
+    assert "[" in result.stderr and "done in" in result.stderr  # progress lines
+    return out
+
+
+def test_full_plan_matches_the_paper():
+    runs = plan(1)
+    t1 = [r for r in runs if r.experiment == "table1"]
+    assert [r.config.speed_mm_s for r in t1 if r.config.path == "straight"] == list(
+        TABLE1_STRAIGHT_SPEEDS)
+    assert [r.config.speed_mm_s for r in t1 if r.config.path == "winding"] == list(
+        TABLE1_WINDING_SPEEDS)
+    assert all(r.config.controller == "pid" for r in t1)
+    t2 = [r for r in runs if r.experiment == "table2"]
+    for controller in ("pid", "ccc"):
+        mine = [r for r in t2 if r.config.controller == controller]
+        assert len(mine) == 8  # "we performed eight runs with each control method"
+        assert sorted({r.config.speed_mm_s for r in mine}) == list(FIG7_SPEEDS)
+    seeds = [r.config.seed for r in runs if r.experiment != "calibration"]
+    assert len(set(seeds)) == len(seeds)  # every run its own sand and noise
+    assert {r.config.robot_seed for r in runs} == {1}  # one robot
+
+
+def test_results_json_schema(smoke):
+    data = json.loads((smoke / "results.json").read_text())
+    assert data["seed"] == 3 and data["wall_time_s"] > 0
+    assert data["table1"]
+    for row in data["table1"]:
+        assert row["path"] in ("straight", "winding")
+        for rule in ("baseline", "er1", "er2", "gyro_heading"):
+            assert math.isfinite(row[rule]["x_mm"]) and math.isfinite(row[rule]["y_mm"])
+    for controller in ("pid", "ccc"):
+        assert data["table2"][controller]["baseline_mm"] > 0
+        assert data["table2"][controller]["er2_mm"] > 0
+    assert {(f["speed_mm_s"], f["controller"]) for f in data["fig7"]} >= {(600.0, "pid"),
+                                                                          (600.0, "ccc")}
+    for f in data["fig7"]:
+        assert 0 <= f["s_left"] < 2 and 0 <= f["s_right"] < 2
+    assert [c["id"] for c in data["claims"]] == [1, 2, 3, 4]
+    assert all(isinstance(c["holds"], bool) for c in data["claims"])
+
+
+def test_report_and_figures(smoke):
+    report = (smoke / "report.md").read_text()
+    for heading in ("Table I", "Table II", "Figure 7", "claims"):
+        assert heading in report
+    for png in ("fig7_effectiveness.png", "fig8_baseline_winding.png", "fig9_table1_errors.png",
+                "fig10_expert_rule_2.png"):
+        assert (smoke / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    runs = sorted(p.name for p in (smoke / "runs").iterdir())
+    assert "calibration_pid" in runs and "calibration_ccc" in runs
+    assert (smoke / "runs" / runs[0] / "log.csv").is_file()
+
+
+def test_errors_are_against_the_true_end_pose(smoke):
+    """The report's Baseline error equals re-applying the rule to the saved log."""
+    data = json.loads((smoke / "results.json").read_text())
+    row = data["table1"][0]
+    run = smoke / "runs" / row["name"]
+    info = json.loads((run / "run.json").read_text())
+    width = data["calibration_track_width_m"]["pid"]["baseline"]
+    out = _cli("odometry", str(run / "log.csv"), "--rule", "baseline", "--metres-per-count",
+               repr(info["metres_per_count"]), "--track-width", repr(width))
+    assert out.returncode == 0, out.stderr
+    pose = json.loads(out.stdout)
+    truth_end = info["final_pose"]
+    # Paper frame: Y along the track = x, X lateral (to the right) = -y.
+    assert (pose["x"] - truth_end["x"]) * 1000 == pytest.approx(row["baseline"]["y_mm"], abs=0.5)
+    assert -(pose["y"] - truth_end["y"]) * 1000 == pytest.approx(row["baseline"]["x_mm"], abs=0.5)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--jobs", "0"], "--jobs"),
+    (["--seed", "-1"], "--seed"),
+    (["--set", "friction=0"], "friction"),
+    (["--set", "nonsense=1"], "nonsense"),
+])
+def test_bad_input_is_one_line(tmp_path, args, needle):
+    out = _cli("reproduce", "--smoke", "--out", str(tmp_path / "r"), *args)
+    assert out.returncode != 0
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in out.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_existing_output_is_refused(smoke):
+    before = (smoke / "results.json").read_bytes()
+    out = _cli("reproduce", "--smoke", "--out", str(smoke))
+    assert out.returncode == 2 and "--force" in out.stderr
+    assert (smoke / "results.json").read_bytes() == before
