@@ -546,6 +546,7 @@ def result_rows(out: Path, spec: SweepSpec, plan: Plan) -> list[dict[str, Any]]:
             row["_speed_mm_s"] = r.config["speed_mm_s"]
             row["_friction"] = r.config["track"]["friction"]
             row["_path"] = r.config["path"]
+            row["_controller"] = r.config["controller"]
             rows.append(row)
     return rows
 
@@ -706,7 +707,46 @@ def plot(rows: list[dict], out: Path) -> list[Path]:
         plt.close(fig)
         os.replace(tmp, path_png)
         written.append(path_png)
+    written.append(plot_effectiveness(ok, out))
     return written
+
+
+def plot_effectiveness(ok: list[dict], out: Path) -> Path:
+    """effectiveness_vs_speed.png: the paper's Figure 7 over the sweep, S (Eq. 5-7, mean of the
+    sides) against speed per controller and path; median, bars over the seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    runs = {row["run_id"]: row for row in ok}  # S is per run, not per rule
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    groups: dict[tuple[str, str], dict[float, list[float]]] = {}
+    for row in runs.values():
+        s = (row["s_left"] + row["s_right"]) / 2
+        groups.setdefault((row["_controller"], row["_path"]), {}).setdefault(
+            row["_speed_mm_s"], []).append(s)
+    for (controller, path), values in sorted(groups.items()):
+        xs = np.array(sorted(values))
+        med = np.array([np.median(values[x]) for x in xs])
+        lo = np.array([np.min(values[x]) for x in xs])
+        hi = np.array([np.max(values[x]) for x in xs])
+        ax.errorbar(xs, med, yerr=[med - lo, hi - med], marker="*" if controller == "pid" else "o",
+                    capsize=3, label=f"{controller.upper()}, {path}")
+    ax.set_xlabel("commanded speed (mm/s)")
+    ax.set_ylabel("effectiveness S (Eq. 5-7)")
+    ax.set_title("Figure 7 over the sweep: front/back count differences")
+    ax.grid(alpha=0.3)
+    if groups:
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    path_png = out / "effectiveness_vs_speed.png"
+    tmp = path_png.with_name(f".{path_png.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path_png)
+    return path_png
 
 
 # ---------------------------------------------------------------------------------- command

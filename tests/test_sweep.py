@@ -216,7 +216,8 @@ def test_diverging_physics_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path)
     # A rolling resistance of 1000 x the normal load at a 50 ms step blows the physics up in
     # a few steps; its setting's calibration fails, so its run is recorded as failed.
     text = ("[grid]\nrolling_resistance = [0.06, 1000.0]\n"
-            "[fixed]\ntimestep_s = 0.05\ncontrol_rate_hz = 20\npath = \"straight\"\n"
+            "[fixed]\ntimestep_s = 0.05\ncontrol_rate_hz = 20\nsample_rate_hz = 10\n"
+            "operator_rate_hz = 10\npath = \"straight\"\n"
             "speed_mm_s = 1500\n[calibration]\nspeed_mm_s = 1500\n")
     spec, spec_text = sweep.load_spec(write_spec(tmp_path, text))
     out = tmp_path / "out"
