@@ -7,8 +7,9 @@ The cost of a physics step depends on the contacts (a turning skid-steer on sand
 one standing still), so the bare loop must step the same states. The closed-loop run records
 MuJoCo's integration state (qpos, qvel, ctrl, applied forces, warm start) before each control
 period; the bare loop loads ``model.xml`` written by that run, restores each recorded state with
-``mj_setState`` and calls ``mj_step`` once per physics step. Both are timed in this one process,
-alternating, best of --repeat, so machine load affects both alike.
+``mj_setState`` (untimed) and times the same ``mj_step(model, data, nstep)`` call per control
+period. Both are timed in this one process, alternating, best of --repeat, so machine load
+affects both alike.
 
     python benchmarks/closed_loop.py [--path winding] [--speed 400] [--controller pid]
 """
@@ -56,17 +57,20 @@ class StateRecorder:
 
 
 def bare_steps_per_second(model_xml: Path, states: list[np.ndarray], nsteps: list[int]) -> float:
-    """Bare stepping of ``model.xml`` from the recorded states, one mj_step call per step."""
+    """Bare stepping of ``model.xml`` from the recorded states: ``mj_step(nstep)`` per period as
+    the simulator calls it; only the stepping is timed (restoring a state is not)."""
     model = mujoco.MjModel.from_xml_path(str(model_xml))
     data = mujoco.MjData(model)
     steps = 0
-    t0 = time.perf_counter()
+    elapsed = 0.0
+    clock = time.perf_counter
     for state, n in zip(states, nsteps, strict=True):
         mujoco.mj_setState(model, data, state, STATE)
-        for _ in range(n):
-            mujoco.mj_step(model, data)
+        t0 = clock()
+        mujoco.mj_step(model, data, n)
+        elapsed += clock() - t0
         steps += n
-    return steps / (time.perf_counter() - t0)
+    return steps / elapsed
 
 
 def main() -> None:
@@ -76,8 +80,12 @@ def main() -> None:
     p.add_argument("--speed", type=float, default=400.0)
     p.add_argument("--controller", default="pid")
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--timestep", type=float, default=None, help="physics step, s (default: the "
+                   "run default); a smaller step puts more physics between control periods")
     args = p.parse_args()
     config = RunConfig(path=args.path, speed_mm_s=args.speed, controller=args.controller, seed=1)
+    if args.timestep is not None:
+        config = config.with_overrides({"timestep_s": args.timestep})
     closed, bare = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):

@@ -135,6 +135,8 @@ def table1_markdown(data: dict) -> str:
                 cells.append(v)
         cells += [_fmt(r["gyro_heading"]["x_mm"]), _fmt(r["gyro_heading"]["y_mm"])]
         cells.append(f"{(r['s_left'] + r['s_right']) / 2:.3f}")
+        if r["status"] != "stopped":
+            cells[0] += f" ({r['status']})"
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -269,6 +271,10 @@ def write_report(data: dict, out: Path) -> None:
             lines += [f"   Along the track (Y) alone it {part}: {c['along_track_detail']}."]
         lines += [""]
     lines += [FINDINGS, ""]
+    bad = [r["name"] for r in data["table1"] + data["table2_runs"] if r["status"] != "stopped"]
+    if bad:
+        lines += [f"Runs that did not stop at the End Point (kept in the tables, marked): "
+                  f"{', '.join(bad)}.", ""]
     lines += [
         "## Table I: final position error of single runs (PID)",
         "",
@@ -277,6 +283,9 @@ def write_report(data: dict, out: Path) -> None:
         "## Table II: RMS end-point error (\"Mean Square Error\") over the winding runs",
         "",
         table2_markdown(data),
+        "",
+        "With two encoders per side and c = 0.5, Expert Rule #1 equals Fewest Pulses in every "
+        "interval (a one-pulse disagreement gives smallest + 0.5 = the mean), so their rows agree.",
         "",
         "## Figure 7: effectiveness S (Eq. 5-7) on the winding path",
         "",

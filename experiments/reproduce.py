@@ -38,7 +38,10 @@ import numpy as np
 from experiments.evaluation import calibrate, evaluate, run_statistics
 from experiments.paper import PlannedRun, plan
 from rover_sim.config import CONTROLLER_NAMES, RunConfig
+from rover_sim.run_files import replace_dir
 
+#: Set by the paper's run lists (experiments.paper.plan); --set may not change them.
+PLANNED_KEYS = {"path", "speed_mm_s", "controller", "seed", "robot_seed", "track_seed"}
 RESULT_RULES = {"baseline": "baseline", "fewest": "fewest", "er1": "er1", "er2": "er2",
                 "gyro-heading": "gyro_heading"}
 
@@ -67,8 +70,11 @@ def simulate_task(payload: dict) -> dict:
     t0 = time.perf_counter()
     try:
         result = simulate(config)
-    except FloatingPointError as exc:
-        return {"name": payload["name"], "error": str(exc)}
+    except Exception as exc:  # reported by name in the parent, never a worker crash
+        return {"name": payload["name"], "error": f"{type(exc).__name__}: {exc}"}
+    if result.info["mujoco_warnings"]:
+        return {"name": payload["name"],
+                "error": "MuJoCo warnings: " + ", ".join(result.info["mujoco_warnings"])}
     write_run(result, Path(payload["out"]) / payload["name"])
     return {"name": payload["name"], "log": result.log, "truth": result.truth,
             "info": result.info, "wall_s": time.perf_counter() - t0}
@@ -164,22 +170,23 @@ def rms(rows: list[dict], rule_key: str) -> float:
 def main(args: argparse.Namespace) -> int:
     from experiments.report import check_claims, write_report
     from rover_sim.run_command import parse_value
+    from rover_sim.run_files import check_out_dir
 
     out: Path = args.out
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs must be a positive integer, got {args.jobs}")
     if args.seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
-    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not args.force:
-        raise ValueError(f"--out {out} already exists; choose a new directory or --force")
+    check_out_dir(out, force=args.force)
     parent = out.resolve().parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise ValueError(f"--out {out}: cannot write into {parent}")
     overrides = {}
     for item in args.set:
         key, sep, value = item.partition("=")
         if not sep:
             raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        if key in PLANNED_KEYS:
+            raise ValueError(f"--set {key}: the experiments set it themselves (use --seed for "
+                             "another robot, sand and noise)")
         overrides[key] = parse_value(value)
     base = RunConfig().with_overrides(overrides)
     runs = plan(args.seed, base, smoke=args.smoke)
@@ -199,13 +206,7 @@ def main(args: argparse.Namespace) -> int:
         data["claims"] = check_claims(data)
         (tmp / "results.json").write_text(json.dumps(data, indent=2) + "\n")
         write_report(data, tmp)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.rename(out, old / out.name)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
+        replace_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

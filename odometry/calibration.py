@@ -27,6 +27,9 @@ __all__ = ["CALIBRATION_RULES", "calibrate_track_width"]
 CALIBRATION_RULES = ("baseline", "fewest", "er1")
 
 
+#: Least heading swing (rad) of a calibration manoeuvre: about 11 deg.
+MIN_HEADING_SWING_RAD = 0.2
+
 def calibrate_track_width(
     log: EncoderLog,
     metres_per_count: float,
@@ -70,6 +73,13 @@ def calibrate_track_width(
         if not np.isfinite(psi).all():
             bad = int(np.argmin(np.isfinite(psi))) + 1
             raise ValueError(f"reference yaw change of interval {bad} is not finite")
+    # A fit needs real turning: noise alone on a straight run fits nonsense (B of metres).
+    swing = float(np.ptp(np.concatenate([[0.0], np.cumsum(psi)])))
+    if swing < MIN_HEADING_SWING_RAD:
+        raise ValueError(
+            f"the log turns too little to fit B (heading swings {math.degrees(swing):.1f} deg; "
+            f"need {math.degrees(MIN_HEADING_SWING_RAD):.0f}): calibrate on a turning manoeuvre"
+        )
     # B = 1 is a placeholder: these rules' D_L, D_R do not depend on it.
     inc = apply_rule(rule, log, metres_per_count, 1.0, correction=correction)
     d_s = inc.d_right - inc.d_left

@@ -37,13 +37,20 @@ Units: SI inside (m, s, rad); speeds on the command line in mm/s as in the paper
 """
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose usage errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="rover-sim",
         description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         module = _load(module_name)
         sp = sub.add_parser(
@@ -66,8 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     # Build only the parser of the chosen subcommand when one is named, so that a
     # pure-numpy subcommand does not import the simulator.
     if argv and argv[0] in SUBCOMMANDS:
-        parser = argparse.ArgumentParser(prog="rover-sim")
-        sub = parser.add_subparsers(dest="command")
+        parser = OneLineParser(prog="rover-sim")
+        sub = parser.add_subparsers(dest="command", parser_class=OneLineParser)
         module_name, help_text = SUBCOMMANDS[argv[0]]
         module = _load(module_name)
         sp = sub.add_parser(

@@ -23,14 +23,16 @@ WHEELS = ("lf", "lb", "rf", "rb")
 def _positive(obj: Any, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        if not (isinstance(value, int | float) and not isinstance(value, bool)
+                and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number, got {value!r}")
 
 
 def _non_negative(obj: Any, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        if not (isinstance(value, int | float) and not isinstance(value, bool)
+                and math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be a non-negative number, got {value!r}")
 
 
@@ -42,7 +44,7 @@ class TrackConfig:
       length_m, width_m: 12 m x 2 m (paper).
       start_margin_m: sand behind the Start Point; the 10 m path ends 1 m before the far end.
       cell_m: heightfield grid spacing. The cost of a physics step grows with the resolution
-        under the wheels; 4 cm resolves 10 cm-wide footprints.
+        under the wheels; 5 cm resolves 11 cm-wide footprints.
       friction: sliding friction coefficient of tyre on sand. Dry quartz sand has an internal
         friction angle of 28-35 deg (tan = 0.53-0.70, Wong, Theory of Ground Vehicles); a rubber
         tyre on loose sand slides at or below that. The paper calls it "a low traction surface".
@@ -133,12 +135,16 @@ class DriveTrainConfig:
         _non_negative(self, "gearbox_friction_spread")
         if self.gearbox_friction_spread >= 0.5:
             raise ValueError("gearbox_friction_spread must be below 0.5")
+        if not isinstance(self.extra_friction_nm, dict):
+            raise ValueError("extra_friction_nm must be a table of wheel -> N m, e.g. "
+                             f'{{"lb": 1.5}}, got {self.extra_friction_nm!r}')
         for wheel, value in self.extra_friction_nm.items():
             if wheel not in WHEELS:
                 raise ValueError(
                     f"extra_friction_nm: unknown wheel {wheel!r}, choose from {WHEELS}"
                 )
-            if not (math.isfinite(value) and value >= 0):
+            if not (isinstance(value, int | float) and not isinstance(value, bool)
+                    and math.isfinite(value) and value >= 0):
                 raise ValueError(f"extra_friction_nm[{wheel!r}] must be >= 0, got {value!r}")
 
 
@@ -156,7 +162,8 @@ class RunConfig:
         track (the paper's sand bed) across runs that differ only in sensor noise.
       controller_bandwidth_rad_s: natural frequency of each wheel's closed position loop, rad/s;
         the PID and CCC gains are designed for it on the model's drive train
-        (``controllers.tuning``), stable with margin from ~4 to ~16 rad/s at 100 Hz.
+        (``controllers.tuning``). At 100 Hz a free-spinning wheel keeps a gain margin of 3.0 at
+        8 rad/s, 2.1 at 10 and 1.6 at 12 (CCC's coupled modes 2.5, 1.65, 1.2); 2-12 accepted.
       controller_integral_ratio: the wheel loop's real (integral) pole as a fraction of its
         bandwidth (alpha of ``controllers.tuning.place_pid_gains``): smaller = less integral action.
       coupling_ratio: CCC coupling loops' bandwidth as a fraction of the wheel loop's.
@@ -214,6 +221,9 @@ class RunConfig:
                 not isinstance(value, int) or isinstance(value, bool) or value < 0
             ):
                 raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        if not 2.0 <= self.controller_bandwidth_rad_s <= 12.0:
+            raise ValueError("controller_bandwidth_rad_s must be within 2-12 rad/s (stability "
+                             f"margin at 100 Hz), got {self.controller_bandwidth_rad_s!r}")
         _positive(self, "firmware_track_width_m", "controller_bandwidth_rad_s", "coupling_ratio",
                   "controller_integral_ratio")
         _ = self.physics_steps_per_control, self.control_steps_per_sample  # validates ratios
@@ -249,7 +259,7 @@ class RunConfig:
 
     def with_overrides(self, overrides: dict[str, Any]) -> RunConfig:
         """A copy with flat overrides: top-level fields, or a unique field of a nested config
-        (``friction`` -> ``track.friction``), or dotted (``gyro.arw_rad_sqrt_s``)."""
+        (``friction`` -> ``track.friction``), or dotted (``gyro.arw_deg_per_sqrt_h``)."""
         data = self.to_dict()
         for key, value in overrides.items():
             section, name = _locate(key)
@@ -303,7 +313,7 @@ def _build(cls: type, data: dict[str, Any], where: str):
             data[key] = float(value)
     try:
         return cls(**data)
-    except TypeError as exc:  # wrong types reaching arithmetic in __post_init__
+    except (TypeError, AttributeError) as exc:  # wrong types reaching __post_init__
         raise ValueError(f"{where}: {exc}") from None
 
 

@@ -7,8 +7,9 @@ last control period. The true pose is an optional, privileged observation.
 
 An episode is one run of ``rover_sim.runner.simulate`` without its driver and controller: the same
 model, the same seeded random streams (``rng_for(seed, "track" | "drive_train" | "encoders" |
-"gyro")``), the same sensor models, the same ``SETTLE_S`` settling period. So an episode with seed
-``s`` has the track, gearbox spread, encoder phases and gyro noise of ``simulate`` with seed ``s``.
+"gyro")``), the same sensor models, the same ``SETTLE_S`` settling period (at zero voltage here,
+where the runner holds the wheels with its controller). So an episode with seed ``s`` has the
+track, gearbox spread, encoder phases and gyro noise of ``simulate`` with seed ``s``.
 
 Seeds: episode k (counting from 0) of an environment uses ``config.seed + k``;
 ``reset(seed=s)`` runs seed ``s`` instead and the episodes after it continue with s + 1, s + 2, ...

@@ -41,10 +41,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="replace an existing run directory (only once the new run is complete)")
     p.add_argument("--cpr", type=int, default=None, metavar="N",
                    help="encoder counts per wheel revolution (default 9963 = 0.07 mm per count)")
-    p.add_argument("--friction", type=float, default=None, help="sand sliding friction (0.5)")
+    p.add_argument("--friction", type=float, default=None,
+                   help="sand sliding friction (default 0.55)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any run parameter, e.g. rolling_resistance=0.1 or "
-                   "gyro.arw_rad_sqrt_s=0; repeatable. Keys: see run.json's config")
+                   "gyro.arw_deg_per_sqrt_h=0; repeatable. Keys: see run.json's config")
     p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
                    help="also record the run for the Rerun viewer into FILE.rrd")
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -75,6 +76,18 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     return RunConfig().with_overrides(overrides)
 
 
+def check_writable(path: Path, option: str) -> None:
+    """Refuse, before any work, a file path whose directory cannot be written."""
+    import os
+    import tempfile
+
+    parent = Path(path).resolve().parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".check.", dir=parent))
+    except OSError as exc:
+        raise ValueError(f"{option} {path}: cannot write into {parent} ({exc.strerror})") from None
+
+
 def main(args: argparse.Namespace) -> int:
     from rover_sim.run_files import check_out_dir, write_run
     from rover_sim.runner import simulate
@@ -82,9 +95,7 @@ def main(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     check_out_dir(args.out, force=args.force)
     if args.rerun is not None:
-        rrd_parent = args.rerun.resolve().parent
-        if not rrd_parent.is_dir():
-            raise ValueError(f"--rerun {args.rerun}: directory {rrd_parent} does not exist")
+        check_writable(args.rerun, "--rerun")
 
     def progress(frac: float) -> None:
         if not args.quiet:
@@ -94,11 +105,11 @@ def main(args: argparse.Namespace) -> int:
     result = simulate(config, progress=progress, keep_sim=args.rerun is not None)
     if not args.quiet:
         print(file=sys.stderr)
-    write_run(result, args.out, force=args.force)
-    if args.rerun is not None:
+    if args.rerun is not None:  # first, so that a failure leaves no half-finished set of files
         from rover_sim.rerun_log import record_run
 
         record_run(result, args.rerun)
+    write_run(result, args.out, force=args.force)
     info = result.info
     summary = {k: info[k] for k in ("status", "final_pose", "end_point_distance_m", "sim_time_s",
                                     "wall_time_s") if k in info}
@@ -106,4 +117,8 @@ def main(args: argparse.Namespace) -> int:
         summary["effectiveness_s"] = info["effectiveness_s"]
     summary["out"] = str(args.out)
     print(json.dumps(summary))
+    if info["status"] != "stopped":  # written all the same, for inspection
+        print(f"rover-sim run: the run ended {info['status']!r} before the End Point",
+              file=sys.stderr)
+        return 1
     return 0

@@ -32,8 +32,10 @@ def check_out_dir(out: Path, *, force: bool = False) -> None:
     parent = out.resolve().parent
     if not parent.is_dir():
         raise ValueError(f"--out {out}: parent directory {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ValueError(f"--out {out}: directory {parent} is not writable")
+    try:  # the real test: can a (temporary) directory be made there?
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.check.", dir=parent))
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot write into {parent} ({exc.strerror})") from None
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], formats: dict[str, str]) -> None:
@@ -62,24 +64,32 @@ def write_run(result, out: Path, *, force: bool = False, extra_files: dict | Non
         count_fmt = {w: "%d" for w in ("lf", "lb", "rf", "rb")}
         write_csv(tmp / "log.csv", {k: result.log[k] for k in LOG_COLUMNS},
                   {"t": "%.4f", "gyro_z": "%.9e", **count_fmt})
+        # Angles at full precision, so that the counts can be recomputed from the file exactly.
+        angle_fmt = {k: "%.17g" for k in TRUTH_COLUMNS if k.startswith("angle_")}
         write_csv(tmp / "truth.csv", {k: result.truth[k] for k in TRUTH_COLUMNS},
-                  {"t": "%.4f"})
+                  {"t": "%.4f", **angle_fmt})
         write_csv(tmp / SERIES_FILE, {"t": result.log["t"], **result.series}, {"t": "%.4f"})
         (tmp / "model.xml").write_text(result.model_xml)
         (tmp / "run.json").write_text(json.dumps(result.info, indent=2, sort_keys=True) + "\n")
         for name, writer in (extra_files or {}).items():
             writer(tmp / name)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.rename(out, old / out.name)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
+        replace_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
+
+
+def replace_dir(tmp: Path, out: Path) -> None:
+    """Move the finished directory ``tmp`` to ``out``; an old ``out`` goes only after that."""
+    os.chmod(tmp, 0o755)  # mkdtemp makes it private
+    if out.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.resolve().parent))
+        os.rename(out, old / out.name)
+        os.rename(tmp, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(tmp, out)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:

@@ -12,6 +12,7 @@ drive-train physics; the gyro only from MuJoCo's gyro sensor plus its documented
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -105,7 +106,9 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     t0 = sim.time
 
     nominal = path.length_m / speed
-    max_control = int(math.ceil((4.0 * nominal + 30.0) / dt_control))
+    # The driver gives up at its own timeout; the loop's bound only guards against a driver
+    # that never ends (its settle timeout included).
+    max_control = int(math.ceil((driver.timeout_s + 10.0) / dt_control))
     n_rows = max_control // every + 2
     counts = np.zeros((n_rows, 4), dtype=np.int64)
     gyro_angle = np.zeros(n_rows)
@@ -216,6 +219,8 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         "end_point_distance_m": math.hypot(final["x"] - end[0], final["y"] - end[1]),
         "path_length_m": path.length_m,
         "start_pose_world": {"x": x0, "y": y0, "yaw": yaw0},
+        "settle_s": SETTLE_S,
+        "driver": dataclasses.asdict(driver.config),
         "gearbox_friction_nm": {
             w: float(sim.model.dof_frictionloss[sim.model.jnt_dofadr[j]])
             for j, w in enumerate(WHEELS)

@@ -72,16 +72,26 @@ def test_prints_the_final_pose_and_writes_the_trajectory(log_path, tmp_path):
     assert not list(tmp_path.glob(".trajectory-*"))  # no temporary file left behind
 
 
-def test_calibrated_track_width_is_reported(log_path):
-    # Baseline's (D_R - D_L) = (4, 1) mm against gyro yaw changes (0, 0.01) rad:
-    # 1/B = (4e-3 * 0 + 1e-3 * 0.01) / (16e-6 + 1e-6) = 1 / 1.7 -> B = 1.7 m.
+def test_calibrated_track_width_is_reported(tmp_path):
+    # Baseline's (D_R - D_L) = (4, 1) mm against gyro yaw changes (0, 0.3) rad:
+    # 1/B = (4e-3 * 0 + 1e-3 * 0.3) / (16e-6 + 1e-6) -> B = 0.017 / 0.3 m.
+    path = tmp_path / "turning.csv"
+    path.write_text(LOG.replace("30,0.1", "30,3.0"))
     out = odometry(
-        log_path, "--rule", "baseline", "--metres-per-count", "0.001", "--calibrate-track-width"
+        path, "--rule", "baseline", "--metres-per-count", "0.001", "--calibrate-track-width"
     )
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
-    assert result["track_width_m"] == pytest.approx(1.7, rel=1e-12)
-    assert result["theta"] == pytest.approx(0.005 / 1.7, rel=1e-12)
+    assert result["track_width_m"] == pytest.approx(0.017 / 0.3, rel=1e-12)
+    assert result["theta"] == pytest.approx(0.005 * 0.3 / 0.017, rel=1e-12)
+
+
+def test_calibration_refuses_a_log_that_barely_turns(log_path):
+    """A heading swing of 0.6 deg cannot give a track width (noise would fit metres)."""
+    out = odometry(
+        log_path, "--rule", "baseline", "--metres-per-count", "0.001", "--calibrate-track-width"
+    )
+    assert out.returncode == 2 and "turns too little" in out.stderr
 
 
 BAD_LOGS = {

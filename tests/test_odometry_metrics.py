@@ -122,5 +122,5 @@ def test_calibration_refuses_what_it_cannot_fit():
     with pytest.raises(ValueError, match="not positive"):
         calibrate_track_width(log, M_PER_COUNT, reference=-true_yaw)
     straight = log_from_intervals([[10, 10]] * 5, [[10, 10]] * 5)
-    with pytest.raises(ValueError, match="no turning"):
+    with pytest.raises(ValueError, match="turn"):
         calibrate_track_width(straight, M_PER_COUNT)

@@ -1,0 +1,90 @@
+"""`rover-sim run`: the files it writes, and bad input refused with one line before any work."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rover_sim.run_files import read_csv
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST = ["--path", "straight", "--speed", "1500", "--seed", "2"]
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "rover_sim.cli", "run", *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "r"
+    result = _run(*FAST, "--out", str(out), "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["status"] == "stopped"
+    return out
+
+
+def test_run_directory_contents(run_dir):
+    for name in ("log.csv", "truth.csv", "series.csv", "model.xml", "run.json"):
+        assert (run_dir / name).is_file()
+    info = json.loads((run_dir / "run.json").read_text())
+    for key in ("config", "counts_per_rev", "wheel_radius_m", "metres_per_count", "track_width_m",
+                "timestep_s", "physics_steps", "sim_time_s", "wall_time_s", "final_pose",
+                "effectiveness_s", "driver"):
+        assert key in info
+    assert info["config"]["seed"] == 2
+    log, truth = read_csv(run_dir / "log.csv"), read_csv(run_dir / "truth.csv")
+    assert len(log["t"]) == len(truth["t"])
+    np.testing.assert_array_equal(log["t"], truth["t"])
+
+
+def test_counts_in_the_files_are_floor_of_the_angles_in_the_files(run_dir):
+    """Anyone can audit the encoder model from disk: counts = floor(angle CPR / 2 pi + phase)."""
+    info = json.loads((run_dir / "run.json").read_text())
+    log, truth = read_csv(run_dir / "log.csv"), read_csv(run_dir / "truth.csv")
+    cpr = info["counts_per_rev"]
+    for j, w in enumerate(("lf", "lb", "rf", "rb")):
+        expected = np.floor(truth[f"angle_{w}"] * cpr / (2 * math.pi) + info["encoder_phases"][j])
+        np.testing.assert_array_equal(log[w], expected.astype(np.int64))
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--path", "straight", "--speed", "-100"], "speed"),
+    (["--path", "straight", "--speed", "0"], "speed"),
+    (["--path", "circle", "--speed", "100"], "circle"),
+    (["--path", "straight", "--speed", "100", "--controller", "mpc"], "mpc"),
+    (["--path", "straight", "--speed", "100", "--cpr", "0"], "counts_per_rev"),
+    (["--path", "straight", "--speed", "100", "--friction", "0"], "friction"),
+    (["--path", "straight", "--speed", "100", "--set", "friction=true"], "friction"),
+    (["--path", "straight", "--speed", "100", "--set", "extra_friction_nm=[1]"], "extra_friction"),
+    (["--path", "straight", "--speed", "100", "--set", "warp=9"], "warp"),
+    (["--path", "straight", "--speed", "100", "--set", "friction"], "KEY=VALUE"),
+])
+def test_bad_input_is_refused_with_one_line(tmp_path, args, needle):
+    out = tmp_path / "r"
+    result = _run(*args, "--out", str(out))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test_unwritable_out_is_refused_before_simulating():
+    result = _run(*FAST, "--out", "/proc/rover_sim_run")
+    assert result.returncode == 2 and "cannot write" in result.stderr
+    assert "%" not in result.stderr  # no progress: refused before the simulation started
+
+
+def test_existing_run_is_not_overwritten(run_dir):
+    before = (run_dir / "log.csv").read_bytes()
+    result = _run(*FAST, "--out", str(run_dir), "--quiet")
+    assert result.returncode == 2 and "--force" in result.stderr
+    assert (run_dir / "log.csv").read_bytes() == before
