@@ -1,11 +1,13 @@
 """Scaling of `rover-sim sweep` with local workers, and the parent's memory against the run count.
 
-    python benchmarks/sweep_scaling.py [--seeds 4] [--speed 800] [--repeats 2] [--keep DIR]
+    python benchmarks/sweep_scaling.py [--seeds 8] [--speed 200] [--repeats 2] [--keep DIR]
 
 Runs the same small sweep (2 frictions x N seeds on the straight path, hence 2 calibrations on
 the winding path at the same speed, all in parallel) with 1 and with 2 worker processes
 (alternated pairs, best of each), each in fresh output directories and a fresh Python process,
-and prints the wall times and the speedup (target >= 1.8x on 2 cores).
+and prints the wall times and the speedup (target >= 1.8x on 2 cores). A sweep has fixed costs
+(starting the worker processes, assembling results.csv/Parquet and the plots: ~3 s here), so
+the default is a sweep of realistic runs (50 s simulated each); tiny runs measure those costs.
 Then a sweep of twice the runs with 2 workers: the parent's peak RSS
 (``resource.getrusage(RUSAGE_SELF).ru_maxrss`` measured inside the sweep's own process, workers
 excluded) must not grow with the number of runs, since the parent holds only small result dicts.
@@ -65,8 +67,8 @@ def measure(tmp: Path, name: str, seeds: int, speed: float, jobs: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=4, help="seeds per friction (runs / 2)")
-    parser.add_argument("--speed", type=float, default=800.0, help="speed of every run, mm/s")
+    parser.add_argument("--seeds", type=int, default=8, help="seeds per friction (runs / 2)")
+    parser.add_argument("--speed", type=float, default=200.0, help="speed of every run, mm/s")
     parser.add_argument("--repeats", type=int, default=2,
                         help="alternated 1- and 2-worker pairs; the best of each is reported")
     parser.add_argument("--keep", default=None, help="keep the output directories here")

@@ -6,8 +6,8 @@ keeps at most ``executor.capacity`` tasks in flight, so neither the parent's mem
 executor's queue grows with the number of runs, and collects results with ``wait_any``.
 
 - ``LocalExecutor``: a ``concurrent.futures.ProcessPoolExecutor`` on the ``spawn`` context with
-  ``max_tasks_per_child`` (each worker is replaced after a few runs, so leaks in a run cannot
-  accumulate). Keeping at most ``max_workers`` tasks in flight also sidesteps CPython gh-115634
+  ``max_tasks_per_child`` (each worker is replaced after 64 runs, so leaks in a run cannot
+  accumulate, while the start-up of a fresh worker, ~1 s of imports, stays rare). Keeping at most ``max_workers`` tasks in flight also sidesteps CPython gh-115634
   (3.11-3.13: a pool with ``max_tasks_per_child`` and a queued backlog can stop replacing
   workers and hang).
 - ``RayExecutor``: the same functions as Ray tasks, on ``ray.init(address=...)`` or on a local
@@ -74,7 +74,7 @@ class LocalExecutor:
 
     name = "local"
 
-    def __init__(self, jobs: int | None = None, *, max_tasks_per_child: int = 8) -> None:
+    def __init__(self, jobs: int | None = None, *, max_tasks_per_child: int = 64) -> None:
         self.capacity = _check_jobs(jobs) if jobs is not None else (os.cpu_count() or 1)
         self._pool = ProcessPoolExecutor(
             max_workers=self.capacity,
