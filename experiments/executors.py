@@ -7,7 +7,8 @@ executor's queue grows with the number of runs, and collects results with ``wait
 
 - ``LocalExecutor``: a ``concurrent.futures.ProcessPoolExecutor`` on the ``spawn`` context with
   ``max_tasks_per_child`` (each worker is replaced after 64 runs, so leaks in a run cannot
-  accumulate, while the start-up of a fresh worker, ~1 s of imports, stays rare). Keeping at most ``max_workers`` tasks in flight also sidesteps CPython gh-115634
+  accumulate, while the start-up of a fresh worker, ~1 s of imports, stays rare). Keeping at
+  most ``max_workers`` tasks in flight also sidesteps CPython gh-115634
   (3.11-3.13: a pool with ``max_tasks_per_child`` and a queued backlog can stop replacing
   workers and hang).
 - ``RayExecutor``: the same functions as Ray tasks, on ``ray.init(address=...)`` or on a local
