@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# The test command of the README: installs the project with its test extras (quietly; a no-op
+# The test command of the README: installs the project with its test and Ray extras (quietly; a no-op
 # when already installed) and runs the whole suite. The long experiments run in smoke mode.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL="${MUJOCO_GL:-disable}"
-python -m pip install --quiet --disable-pip-version-check -e '.[test]' || exit 1
+python -m pip install --quiet --disable-pip-version-check -e '.[test,ray]' || exit 1
 python -m pytest -q "$@"
 status=$?
 if [ "$status" -eq 5 ]; then
