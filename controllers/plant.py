@@ -27,6 +27,9 @@ from dataclasses import dataclass, fields
 class WheelPlant:
     """One wheel drive, referred to the wheel shaft. SI units.
 
+    The defaults are nominal figures for stand-alone use; the simulator builds its plant from the
+    compiled model (``rover_sim.simulation.wheel_plant``), the one home of these parameters.
+
     Attributes:
         stall_torque: tau_stall, motor torque at u = 1 and omega = 0 (N m).
         no_load_speed: omega_noload, wheel rate at u = 1 and no load (rad/s); 18 rad/s is a rim

@@ -63,6 +63,10 @@ DEFAULT_DT = 0.01  # s, control period (100 Hz)
 class PIDGains:
     """Gains of one PID loop on an angle error (u is the normalized voltage, dimensionless).
 
+    The simulator does not use these defaults: ``rover_sim.runner.design_gains`` designs the gains
+    for the run's ``controller_bandwidth_rad_s`` (10 rad/s) on the drive train read from the
+    model (``rover_sim.simulation.wheel_plant``). These defaults are for users of the library.
+
     Defaults are :func:`design_pid_gains` for the default :class:`WheelPlant` at dt = 0.01 s,
     rounded to four significant figures (w_n = 8 rad/s, zeta = 0.6, alpha = 0.5 with the gripping
     inertia; pole radius 0.962 gripping / 0.956 free, gain margin 8.4 / 3.0; module docstring).

@@ -19,6 +19,19 @@ def _pair_error_rad(result, front: str, back: str) -> np.ndarray:
     return d * 2 * math.pi / result.info["counts_per_rev"]
 
 
+def _side_error_rad(result) -> np.ndarray:
+    """The left/right loop's ratio-weighted error (controllers.ccc eq. 1) from the log: side
+    averages of the encoder angles against the commanded side rates of each interval."""
+    k = 2 * math.pi / result.info["counts_per_rev"]
+    log, series = result.log, result.series
+    d_left = np.diff((log["lf"] + log["lb"]) / 2 * k)
+    d_right = np.diff((log["rf"] + log["rb"]) / 2 * k)
+    w_left = ((series["cmd_rate_lf"] + series["cmd_rate_lb"]) / 2)[1:]
+    w_right = ((series["cmd_rate_rf"] + series["cmd_rate_rb"]) / 2)[1:]
+    norm = np.maximum(np.maximum(np.abs(w_left), np.abs(w_right)), 0.1)
+    return np.cumsum((d_left * w_right - d_right * w_left) / norm)
+
+
 def _mean_s(result) -> float:
     stats = run_statistics(result.log, result.truth)
     return (stats["s_left"] + stats["s_right"]) / 2
@@ -64,9 +77,11 @@ def test_ccc_synchronisation_error_stays_bounded(winding_100, path, speed):
     else:
         result = simulate(RunConfig(path=path, speed_mm_s=speed, controller="ccc", seed=0))
     assert result.info["status"] == "stopped"
+    errors = {"left-right": _side_error_rad(result)}
     for front, back in (("lf", "lb"), ("rf", "rb")):
-        e = _pair_error_rad(result, front, back)
+        errors[f"{front}-{back}"] = _pair_error_rad(result, front, back)
+    for loop, e in errors.items():
         first, _, last = np.array_split(e, 3)
         early, late = np.sqrt(np.mean(first**2)), np.sqrt(np.mean(last**2))
         assert np.abs(e).max() < 1.0  # rad: a sixth of a wheel turn at most
-        assert late <= 1.5 * max(early, 0.02), (front, back, early, late)
+        assert late <= 1.5 * max(early, 0.02), (loop, early, late)
