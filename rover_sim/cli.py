@@ -34,6 +34,9 @@ sand track; quantized encoders and a fibre-optic gyro feed the paper's odometry
 rules (Baseline, Fewest Pulses, Expert Rules #1 and #2).
 
 Units: SI inside (m, s, rad); speeds on the command line in mm/s as in the paper.
+
+Start with `rover-sim reproduce` (the paper, ~40 s on 2 cores), then
+`rover-sim run --help`, `rover-sim odometry --help`, `rover-sim sweep --help`.
 """
 
 
