@@ -143,6 +143,7 @@ class Simulation:
         self._wheel_xfrc = d.xfrc_applied[_strided(wheel_body), :3]
         self._chassis_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chassis")
         self._chassis_x_axis = d.xmat[self._chassis_body, 0::3]  # first column of the rotation
+        self._gyro_z = d.sensordata[self._gyro.start + 2 : self._gyro.start + 3]
         self._c_rr = config.track.rolling_resistance
         self.geometry = wheel_geometry(m)
         mujoco.mj_forward(m, self.data)
@@ -199,7 +200,7 @@ class Simulation:
 
     def body_rate_z(self) -> float:
         """Yaw rate about the chassis z axis at the IMU, rad/s (what a strapdown gyro sees)."""
-        return float(self.data.sensordata[self._gyro.start + 2])
+        return self._gyro_z.item()
 
     def pose(self) -> tuple[float, float, float]:
         """(x, y, yaw) of the chassis in the start frame; yaw unwrapped (accumulated) rad."""
