@@ -84,9 +84,9 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     every = config.control_steps_per_sample
     encoders = Encoders(config.encoder, len(WHEELS), rng_for(config.seed, "encoders"))
     gyro = FibreOpticGyro(config.gyro, dt_control, rng_for(config.seed, "gyro"))
+    plant = wheel_plant(sim.model)
     controller = make_controller(config.controller, dt_control,
-                                 gains=design_gains(config, wheel_plant(sim.model)),
-                                 plant=wheel_plant(sim.model))
+                                 gains=design_gains(config, plant), plant=plant)
     path = make_path(config.path)
     speed = config.speed_mm_s / 1000.0
     driver = Driver(path, speed, DriverConfig())
