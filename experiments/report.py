@@ -26,8 +26,10 @@ FINDINGS = """\
   comparison, which takes heading from the gyro, shows what the expert rules' displacements are
   worth when heading is right. Expert Rule #2 uses the gyro only when exactly one side passes the
   one-pulse test, which with 0.07 mm pulses is rare.
-- **CCC lowers S at every speed**, as Figure 7 shows, but by ~20 %, and its effect on the
-  end-point errors is smaller than the run-to-run spread."""
+- **CCC lowers S** (Figure 7), by 10-20 %: about the spread between two runs at one speed, so
+  with the paper's two runs per point the order can flip at one speed for some seeds
+  (`rover-sim sweep experiments/specs/figure7.toml` runs more). Its effect on the end-point
+  errors is smaller than the run-to-run spread."""
 STRAIGHT_LIMIT = 0.025  # claim 4: within 2.5 % of the 10 m distance
 ER_RULES = ("er1", "er2")
 
