@@ -94,7 +94,8 @@ def main(args: argparse.Namespace) -> int:
 
     config = config_from_args(args)
     check_out_dir(args.out, force=args.force)
-    if args.rerun is not None:
+    inside = args.rerun is not None and args.rerun.resolve().parent == args.out.resolve()
+    if args.rerun is not None and not inside:
         check_writable(args.rerun, "--rerun")
 
     def progress(frac: float) -> None:
@@ -105,11 +106,15 @@ def main(args: argparse.Namespace) -> int:
     result = simulate(config, progress=progress, keep_sim=args.rerun is not None)
     if not args.quiet:
         print(file=sys.stderr)
-    if args.rerun is not None:  # first, so that a failure leaves no half-finished set of files
+    extra = {}
+    if args.rerun is not None:
         from rover_sim.rerun_log import record_run
 
-        record_run(result, args.rerun)
-    write_run(result, args.out, force=args.force)
+        if inside:  # written with the run's other files, all or nothing
+            extra[args.rerun.name] = lambda path: record_run(result, path)
+        else:  # first, so that a failure leaves no half-finished set of files
+            record_run(result, args.rerun)
+    write_run(result, args.out, force=args.force, extra_files=extra)
     info = result.info
     summary = {k: info[k] for k in ("status", "final_pose", "end_point_distance_m", "sim_time_s",
                                     "wall_time_s") if k in info}

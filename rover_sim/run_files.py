@@ -30,8 +30,10 @@ def check_out_dir(out: Path, *, force: bool = False) -> None:
     if out.is_dir() and any(out.iterdir()) and not force:
         raise ValueError(f"--out {out} already holds files; choose a new directory or --force")
     parent = out.resolve().parent
-    if not parent.is_dir():
-        raise ValueError(f"--out {out}: parent directory {parent} does not exist")
+    try:  # missing parents are made, as mkdir -p would
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot make {parent} ({exc.strerror})") from None
     try:  # the real test: can a (temporary) directory be made there?
         os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.check.", dir=parent))
     except OSError as exc:

@@ -88,3 +88,12 @@ def test_existing_run_is_not_overwritten(run_dir):
     result = _run(*FAST, "--out", str(run_dir), "--quiet")
     assert result.returncode == 2 and "--force" in result.stderr
     assert (run_dir / "log.csv").read_bytes() == before
+
+
+def test_recording_inside_the_run_directory_and_missing_parents(tmp_path):
+    """`--out a/b/run --rerun a/b/run/recording.rrd`: parents are made, the recording is
+    written with the run's other files (as the README shows)."""
+    out = tmp_path / "a" / "b" / "run"
+    result = _run(*FAST, "--out", str(out), "--rerun", str(out / "recording.rrd"), "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert (out / "recording.rrd").stat().st_size > 0 and (out / "log.csv").is_file()
