@@ -193,8 +193,10 @@ class PIDController:
         """The same arithmetic as the vector path, in scalar floats: on four wheels a numpy call
         costs more than the operation it performs, and this runs 100 times per simulated second.
         (Identical up to floating-point rounding; tests compare both paths.)"""
-        cmd = [float(x) for x in commanded_rate]
-        theta = [float(x) for x in measured_angle]
+        cmd = commanded_rate.tolist() if isinstance(commanded_rate, np.ndarray) else [
+            float(x) for x in commanded_rate]
+        theta = measured_angle.tolist() if isinstance(measured_angle, np.ndarray) else [
+            float(x) for x in measured_angle]
         if len(cmd) != N_WHEELS or len(theta) != N_WHEELS:
             raise ValueError(
                 f"commanded_rate and measured_angle must have shape (4,), got {len(cmd)} and "

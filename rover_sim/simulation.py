@@ -144,6 +144,7 @@ class Simulation:
         self._chassis_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "chassis")
         self._chassis_x_axis = d.xmat[self._chassis_body, 0::3]  # first column of the rotation
         self._gyro_z = d.sensordata[self._gyro.start + 2 : self._gyro.start + 3]
+        self._ctrl = d.ctrl
         self._c_rr = config.track.rolling_resistance
         self.geometry = wheel_geometry(m)
         mujoco.mj_forward(m, self.data)
@@ -153,11 +154,10 @@ class Simulation:
     # --- stepping -----------------------------------------------------------------------------
     def control_step(self, u: np.ndarray) -> None:
         """Apply motor commands u (4,) in [-1, 1] and advance one control period."""
-        d = self.data
-        d.ctrl[:] = u
+        self._ctrl[:] = u
         if self._c_rr > 0.0:
             self._apply_rolling_resistance()
-        mujoco.mj_step(self.model, d, nstep=self.nstep)
+        mujoco.mj_step(self.model, self.data, self.nstep)
 
     def _apply_rolling_resistance(self) -> None:
         """Compaction resistance F = c_rr * N at each hub, against the hub's motion along the
