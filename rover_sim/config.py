@@ -13,10 +13,12 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from controllers import controller_names
 from rover_sim.sensors import EncoderConfig, GyroConfig
 
 PATH_NAMES = ("straight", "winding")
-CONTROLLER_NAMES = ("pid", "ccc")
+#: The controllers' registry (``controllers.make_controller``), PID first as the paper's baseline.
+CONTROLLER_NAMES = tuple(sorted(controller_names(), key=lambda name: name != "pid"))
 WHEELS = ("lf", "lb", "rf", "rb")
 
 

@@ -67,7 +67,8 @@ __all__ = ["APPLICATION_ID", "RULE_COLOURS", "RerunUnavailable", "blueprint", "r
 
 APPLICATION_ID = "rover_sim"
 TIMELINE = "time"
-STEERING_EFFICIENCY = 0.7  # fallback B_eff = B / chi (Mandow et al. 2007: chi ~ 0.69-0.76)
+# Only for a run.json without its config: B_eff = B / chi (Mandow et al. 2007: chi ~ 0.69-0.76).
+STEERING_EFFICIENCY = 0.7
 MIN_TURN_RAD = 0.2  # peak-to-peak gyro heading below this: too little turning to calibrate B
 PATH_LIFT_M = 0.01  # paths drawn this far above the sand so that the mesh does not hide them
 
@@ -361,13 +362,16 @@ def _to_world(x, y, info: Mapping, yaw=None):
 def track_widths(log: Mapping[str, np.ndarray], info: Mapping) -> tuple[dict[str, float], bool]:
     """Effective track widths (m) for the rule paths, and whether they were calibrated.
 
-    Calibrated on the run's own log against the gyro; the geometric track / 0.7 instead when
-    the run turns too little (peak-to-peak gyro heading < 0.2 rad) or the fit is implausible.
+    Calibrated on the run's own log against the gyro; the firmware's track width (geometric /
+    0.7, ``RunConfig.firmware_track_width_m``) instead when the run turns too little
+    (peak-to-peak gyro heading < 0.2 rad) or the fit is implausible.
     """
     from experiments.evaluation import calibrate
 
     geometric = float(info["track_width_m"])
-    fallback = {"baseline": geometric / STEERING_EFFICIENCY, "er1": geometric / STEERING_EFFICIENCY}
+    firmware = float(info.get("config", {}).get("firmware_track_width_m",
+                                                geometric / STEERING_EFFICIENCY))
+    fallback = {"baseline": firmware, "er1": firmware}
     t, gyro = np.asarray(log["t"]), np.asarray(log["gyro_z"])
     heading = np.concatenate([[0.0], np.cumsum(np.diff(t) * gyro[1:])])
     if np.ptp(heading) < MIN_TURN_RAD:

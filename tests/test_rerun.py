@@ -109,7 +109,7 @@ def test_track_rebuilt_from_model_xml_matches_the_heightfield(result, run_dir):
 def test_straight_run_falls_back_to_the_nominal_effective_track(result):
     widths, calibrated = track_widths(result.log, result.info)
     assert not calibrated
-    b = result.info["track_width_m"] / 0.7
+    b = result.info["config"]["firmware_track_width_m"]  # the fallback: the firmware's B
     assert widths == pytest.approx({"baseline": b, "er1": b})
 
 
