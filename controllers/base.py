@@ -106,9 +106,10 @@ def wheel_rates_from_twist(
     Returns:
         (4,) wheel rates (rad/s) in :data:`WHEEL_NAMES` order.
     """
-    for label, x in (("wheel_radius", wheel_radius), ("track_width", track_width)):
-        if not math.isfinite(x) or x <= 0.0:
-            raise ValueError(f"{label} must be a finite positive length, got {x!r}")
+    if not (0.0 < wheel_radius < math.inf and 0.0 < track_width < math.inf):  # one test per call
+        for label, x in (("wheel_radius", wheel_radius), ("track_width", track_width)):
+            if not math.isfinite(x) or x <= 0.0:
+                raise ValueError(f"{label} must be a finite positive length, got {x!r}")
     left = (v - omega * track_width / 2.0) / wheel_radius
     right = (v + omega * track_width / 2.0) / wheel_radius
     return np.array([left, left, right, right], dtype=float)

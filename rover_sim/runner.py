@@ -39,6 +39,14 @@ def rng_for(seed: int, stream: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, STREAMS[stream]]))
 
 
+def _check(sim: Simulation) -> None:
+    """FloatingPointError once the physics has diverged (checked about once a simulated second
+    and at the end: a diverged run is recorded as failed, whenever it failed)."""
+    if sim.diverged():
+        raise FloatingPointError(f"physics diverged at t = {sim.time:.2f} s "
+                                 f"(MuJoCo: {', '.join(sim.warnings())})")
+
+
 def design_gains(config: RunConfig, plant: WheelPlant):
     """The controller's gains for the run's bandwidth, designed on the model's drive train."""
     dt = 1.0 / config.control_rate_hz
@@ -103,54 +111,28 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         sim.control_step(u)
     x0, y0, yaw0 = sim.pose()
     c0, s0 = math.cos(yaw0), math.sin(yaw0)
-    t0 = sim.time
+    clock0 = sim.sensor_time  # the time the sensors describe (one physics step back)
 
     nominal = path.length_m / speed
     # The driver gives up at its own timeout; the loop's bound only guards against a driver
     # that never ends (its settle timeout included).
     max_control = int(math.ceil((driver.timeout_s + 10.0) / dt_control))
-    n_rows = max_control // every + 2
-    counts = np.zeros((n_rows, 4), dtype=np.int64)
-    gyro_angle = np.zeros(n_rows)
-    tr = np.zeros((n_rows, 8))  # t, x, y, yaw, 4 angles
-    slip = np.zeros((n_rows, 4))
-    cmd = np.zeros((n_rows, 4))
-    rates = np.zeros((n_rows, 4))
-    true_rate = np.zeros(n_rows)
-    world = np.zeros((n_rows, 7))  # chassis position (3) and quaternion w, x, y, z (4), world
-
-    def record(row: int, cmd_rates: np.ndarray, angles: np.ndarray, c: np.ndarray) -> None:
-        x, y, yaw = sim.pose()
-        dx, dy = x - x0, y - y0
-        tr[row, 0] = sim.time - t0
-        tr[row, 1] = c0 * dx + s0 * dy
-        tr[row, 2] = -s0 * dx + c0 * dy
-        tr[row, 3] = yaw - yaw0
-        tr[row, 4:8] = angles
-        counts[row] = c
-        gyro_angle[row] = gyro.angle()
-        slip[row] = sim.slip_ratios()
-        cmd[row] = cmd_rates
-        rates[row] = sim.wheel_rates()
-        true_rate[row] = sim.body_rate_z()
-        world[row] = sim.chassis_world_pose()
-
-    angles = sim.wheel_angles().copy()
-    c = encoders.counts(angles)
-    record(0, zero, angles, c)
-    row = 1
+    # The loop stores raw readings only: one copy of every sensor per control period (MuJoCo's
+    # sensordata, its clock included). Everything derived is computed after the loop, vectorised.
+    snapshots = np.zeros((max_control + 1, sim.snapshot_size))
+    operator_every = config.control_steps_per_operator
+    operator_cmd = np.zeros((max_control // operator_every + 1, len(WHEELS)))
+    snapshot = sim.snapshot
+    snapshot(snapshots[0])
     wall0 = time.perf_counter()
     k = 0
     done = False
-    next_progress = 0.05
     cmd_rates = zero
-    operator_every = config.control_steps_per_operator
-    control_step, body_rate_z = sim.control_step, sim.body_rate_z
+    check_every = max(1, int(round(1.0 / dt_control)))  # periods: one simulated second
+    control_step = sim.control_step
     angles_now = sim.wheel_angles_view  # a live view: read, never written
-    count_list, gyro_step = encoders.count_list, gyro.step
-    while not done:
-        if k >= max_control:
-            break
+    encoder_angles = encoders.angle_list
+    while not done and k < max_control:
         if k % operator_every == 0:
             x, y, yaw = sim.pose()
             dx, dy = x - x0, y - y0
@@ -158,26 +140,43 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
                 c0 * dx + s0 * dy, -s0 * dx + c0 * dy, yaw - yaw0, k * dt_control
             )
             cmd_rates = wheel_rates_from_twist(v, omega, r, b_fw)
-        u = controller(cmd_rates, [n * rad_per_count for n in count_list(angles_now)])
+            operator_cmd[k // operator_every] = cmd_rates
+        u = controller(cmd_rates, encoder_angles(angles_now))
         control_step(u)
-        gyro_step(body_rate_z())
         k += 1
-        if k % every == 0:
-            angles = sim.wheel_angles()
-            record(row, cmd_rates, angles, encoders.counts(angles))
-            row += 1
-            if sim.diverged():
-                raise FloatingPointError(f"physics diverged at t = {sim.time:.2f} s "
-                                         f"(MuJoCo: {', '.join(sim.warnings())})")
-            if progress is not None and k * dt_control >= next_progress * nominal:
+        snapshot(snapshots[k])
+        if k % check_every == 0:
+            _check(sim)
+            if progress is not None:
                 progress(min(k * dt_control / nominal, 0.99))
-                next_progress += 0.05
-    if k % every != 0:  # a last, partial interval ends the log where the robot stopped
-        angles = sim.wheel_angles()
-        record(row, cmd_rates, angles, encoders.counts(angles))
-        row += 1
     wall = time.perf_counter() - wall0
+    _check(sim)
     status = {DriverState.DONE: "stopped", DriverState.LOST: "lost"}.get(driver.state, "timeout")
+
+    # Log rows every `every` periods; a last, partial interval ends the log where the robot
+    # stopped. The gyro integrates the body rate held over each period (bit-identical to
+    # stepping it in the loop); the log holds its quantized angle at each row.
+    periods = np.arange(0, k + 1, every)
+    if periods[-1] != k:
+        periods = np.append(periods, k)
+    readouts = sim.decode(snapshots[: k + 1])
+    gyro_angles = np.concatenate(([gyro.angle()], gyro.simulate(readouts["gyro_z"][1:])))
+    gyro_angle = gyro_angles[periods]
+    readouts = {name: values[periods] for name, values in readouts.items()}
+    row = len(periods)
+    cmd = np.zeros((row, len(WHEELS)))
+    cmd[1:] = operator_cmd[(periods[1:] - 1) // operator_every]
+    angles = readouts["angles"]
+    counts = encoders.counts(angles)
+    pos = readouts["pos"]
+    yaw = np.unwrap(np.concatenate(([yaw0], readouts["yaw"])))[1:]
+    dx, dy = pos[:, 0] - x0, pos[:, 1] - y0
+    tr = np.column_stack([readouts["clock"] - clock0, c0 * dx + s0 * dy, -s0 * dx + c0 * dy,
+                          yaw - yaw0, angles])
+    slip = readouts["slip"]
+    rates = readouts["rates"]
+    true_rate = readouts["gyro_z"]
+    world = np.column_stack([pos, readouts["quat"]])
 
     t = tr[:row, 0]
     gyro_z = np.zeros(row)

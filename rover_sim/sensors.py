@@ -105,11 +105,14 @@ class Encoders:
             raise ValueError(f"angles must have shape (..., {self.n_wheels}), got {a.shape}")
         return np.floor(a * self._cpr / _TWO_PI + self._phases).astype(np.int64)
 
-    def count_list(self, angles: np.ndarray) -> list[int]:
-        """``counts`` for one (n_wheels,) sample as a list of ints: the same formula in scalar
-        IEEE arithmetic (bit-identical results), cheaper in a 100 Hz Python loop."""
+    def angle_list(self, angles: np.ndarray) -> list[float]:
+        """What the firmware knows of one (n_wheels,) sample: ``counts(angles) * 2 pi / CPR``,
+        rad, as a list. The same formula in scalar IEEE arithmetic (bit-identical results),
+        cheaper than numpy on four values in a 100 Hz Python loop."""
         cpr = self._cpr
-        return [math.floor(a * cpr / _TWO_PI + p)
+        rad = _TWO_PI / cpr
+        floor = math.floor
+        return [floor(a * cpr / _TWO_PI + p) * rad
                 for a, p in zip(angles.tolist(), self._phase_list, strict=True)]
 
     def metres_per_count(self, wheel_radius: float) -> float:

@@ -129,12 +129,15 @@ class Simulation:
         self._gyro = adr("gyro", 3)
         self._pos = adr("chassis_pos", 3)
         self._quat = adr("chassis_quat", 4)
+        self._clock = adr("clock", 1).start
         angle_ids = [adr(f"angle_{w}", 1).start for w in WHEELS]
         rate_ids = [adr(f"rate_{w}", 1).start for w in WHEELS]
         load_ids = [adr(f"load_{w}", 1).start for w in WHEELS]
         hub_ids = [adr(f"hubvel_{w}", 3).start for w in WHEELS]
         wheel_body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}") for w in WHEELS]
         d = self.data
+        self._angle_cols, self._rate_cols = _strided(angle_ids), _strided(rate_ids)
+        self._load_cols, self._hub_cols = _strided(load_ids), _strided(hub_ids)
         # Views into MuJoCo's arrays (no copies, no fancy indexing in the control loop).
         self._angles = d.sensordata[_strided(angle_ids)]
         self._rates = d.sensordata[_strided(rate_ids)]
@@ -145,7 +148,10 @@ class Simulation:
         self._chassis_x_axis = d.xmat[self._chassis_body, 0::3]  # first column of the rotation
         self._gyro_z = d.sensordata[self._gyro.start + 2 : self._gyro.start + 3]
         self._ctrl = d.ctrl
+        self._quat_now = d.sensordata[self._quat]
+        self._xy_now = d.sensordata[self._pos.start : self._pos.start + 2]
         self._c_rr = config.track.rolling_resistance
+        self._wheel_force_rows = list(self._wheel_xfrc)  # (3,) views, one per wheel
         self.geometry = wheel_geometry(m)
         mujoco.mj_forward(m, self.data)
         self._yaw_unwrapped = 0.0
@@ -163,17 +169,62 @@ class Simulation:
         """Compaction resistance F = c_rr * N at each hub, against the hub's motion along the
         chassis x axis (held over the control period; N from the tyre's touch sensor)."""
         # tanh: a smooth sign, so that a standing wheel feels no force (1 cm/s transition).
-        # Scalar Python on four wheels costs less here than numpy calls on 4-element arrays.
+        # Scalar Python writing the twelve force components straight into MuJoCo's array: in a
+        # loop between physics steps (cold caches) this costs about half of numpy's ufuncs.
         c = -self._c_rr
         tanh = math.tanh
-        forces = [c * n * tanh(100.0 * v)
-                  for v, n in zip(self._hub_x.tolist(), self._loads.tolist(), strict=True)]
-        np.multiply.outer(forces, self._chassis_x_axis, out=self._wheel_xfrc)
+        ax, ay, az = self._chassis_x_axis.tolist()
+        for row, v, n in zip(self._wheel_force_rows, self._hub_x.tolist(), self._loads.tolist(),
+                             strict=True):
+            f = c * n * tanh(100.0 * v)
+            row[0] = f * ax
+            row[1] = f * ay
+            row[2] = f * az
+
+    # --- snapshots: the logging path of the control loop ------------------------------------
+    @property
+    def snapshot_size(self) -> int:
+        """Length of one :meth:`snapshot` row (MuJoCo's ``nsensordata``)."""
+        return int(self.model.nsensordata)
+
+    def snapshot(self, out: np.ndarray) -> None:
+        """Copy every sensor reading into ``out`` (snapshot_size,): one memcpy per log row;
+        :meth:`decode` turns a stack of rows into named read-outs after the run."""
+        np.copyto(out, self.data.sensordata)
+
+    def decode(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Named read-outs of (n, snapshot_size) snapshots, the same quantities and formulas as
+        the single-sample read-outs: ``pos`` (n, 3) and ``quat`` (n, 4, w x y z) of the chassis
+        in the world frame, ``yaw`` (n,) wrapped to (-pi, pi], ``angles``, ``rates``, ``hub_x``,
+        ``loads``, ``slip`` (n, 4), ``gyro_z`` (n,) and ``clock`` (n,), the simulation time
+        the row's readings describe, s."""
+        rows = np.atleast_2d(rows)
+        w, qx, qy, qz = (rows[:, self._quat.start + i] for i in range(4))
+        out = {
+            "pos": rows[:, self._pos].copy(),
+            "quat": rows[:, self._quat].copy(),
+            "yaw": np.arctan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)),
+            "angles": rows[:, self._angle_cols].copy(),
+            "rates": rows[:, self._rate_cols].copy(),
+            "hub_x": rows[:, self._hub_cols].copy(),
+            "loads": rows[:, self._load_cols].copy(),
+            "gyro_z": rows[:, self._gyro.start + 2].copy(),
+            "clock": rows[:, self._clock].copy(),
+        }
+        out["slip"] = slip_ratio(out["rates"] * self.geometry.wheel_radius_m, out["hub_x"])
+        return out
 
     # --- read-outs ----------------------------------------------------------------------------
     @property
     def time(self) -> float:
+        """MuJoCo's simulation time, s (the state's time)."""
         return float(self.data.time)
+
+    @property
+    def sensor_time(self) -> float:
+        """The time the sensor readings describe, s: MuJoCo evaluates sensors at the start of a
+        step, so after ``mj_step`` this is one physics step before :attr:`time`."""
+        return float(self.data.sensordata[self._clock])
 
     def wheel_angles(self) -> np.ndarray:
         """(4,) hinge positions, rad, as MuJoCo reports them."""
@@ -204,14 +255,13 @@ class Simulation:
 
     def pose(self) -> tuple[float, float, float]:
         """(x, y, yaw) of the chassis in the start frame; yaw unwrapped (accumulated) rad."""
-        s = self.data.sensordata
-        w, qx, qy, qz = s[self._quat]
+        w, qx, qy, qz = self._quat_now.tolist()  # Python floats: cheaper arithmetic
         yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         step = (yaw - self._yaw_last + math.pi) % (2.0 * math.pi) - math.pi
         self._yaw_unwrapped += step
         self._yaw_last = yaw
-        p = self._pos.start
-        return float(s[p]), float(s[p + 1]), self._yaw_unwrapped
+        x, y = self._xy_now.tolist()
+        return x, y, self._yaw_unwrapped
 
     def chassis_world_pose(self) -> np.ndarray:
         """(7,) chassis (IMU site) position (m) and quaternion (w, x, y, z) in the world frame."""
@@ -220,10 +270,7 @@ class Simulation:
 
     def slip_ratios(self) -> np.ndarray:
         """(4,) slip ratio s = (omega r - v) / max(|omega r|, |v|): > 0 slip, < 0 skid."""
-        rim = self.wheel_rates() * self.geometry.wheel_radius_m
-        v = self.hub_speeds()
-        den = np.maximum(np.maximum(np.abs(rim), np.abs(v)), 1e-3)
-        return (rim - v) / den
+        return slip_ratio(self.wheel_rates() * self.geometry.wheel_radius_m, self.hub_speeds())
 
     def warnings(self) -> list[str]:
         """Names of MuJoCo warnings raised so far (empty when the physics is healthy)."""
@@ -241,6 +288,13 @@ class Simulation:
     def to_xml(self) -> str:
         """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""
         return self.spec.to_xml()
+
+
+def slip_ratio(rim_speed: np.ndarray, hub_speed: np.ndarray) -> np.ndarray:
+    """s = (omega r - v) / max(|omega r|, |v|, 1 mm/s): > 0 slip (spin), < 0 skid (drag), in
+    [-2, 2]; speeds in m/s, any matching shapes."""
+    den = np.maximum(np.maximum(np.abs(rim_speed), np.abs(hub_speed)), 1e-3)
+    return (rim_speed - hub_speed) / den
 
 
 def wheel_plant(model: mujoco.MjModel, wheel: str = "lf") -> WheelPlant:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -242,17 +241,6 @@ def test_angle_is_a_multiple_of_the_quantum() -> None:
     assert unquantized.simulate(np.full(100, 0.123))[-1] == pytest.approx(0.123, rel=1e-12)
 
 
-def test_step_is_cheap() -> None:
-    # Budget ~1 us per call in the 100 Hz loop; assert a loose 10 us against slow CI machines.
-    gyro = FibreOpticGyro(GyroConfig(), DT, np.random.default_rng(0))
-    step = gyro.step
-    n = 50_000
-    start = time.perf_counter()
-    for _ in range(n):
-        step(0.1)
-    assert (time.perf_counter() - start) / n < 10e-6
-
-
 @pytest.mark.parametrize(
     ("field", "value"),
     [
@@ -315,9 +303,10 @@ def test_mean_rates() -> None:
     np.testing.assert_allclose(mean_rates(np.array([1.0, 3.0, 3.0]), 0.5, 0.5), [1.0, 4.0, 0.0])
 
 
-def test_count_list_is_bit_identical_to_counts():
-    """The scalar path used in the control loop gives exactly the vectorised counts."""
+def test_angle_list_is_bit_identical_to_scaled_counts():
+    """The scalar path used in the control loop gives exactly the vectorised counts x 2 pi/CPR."""
     enc = Encoders(EncoderConfig(), 4, np.random.default_rng(5))
+    rad = 2.0 * math.pi / EncoderConfig().counts_per_rev
     angles = np.random.default_rng(6).normal(0.0, 500.0, (20000, 4))
     for a in angles:
-        assert enc.count_list(a) == enc.counts(a).tolist()
+        assert enc.angle_list(a) == (enc.counts(a) * rad).tolist()

@@ -146,3 +146,61 @@ def test_gearbox_friction_lets_a_slow_wheel_skid():
     rolled = (sim.wheel_angles() - angle0).mean() * sim.geometry.wheel_radius_m
     assert travelled > 0.05
     assert rolled < 0.5 * travelled
+
+
+@pytest.fixture(scope="module")
+def driven_sim():
+    """A rover driven with slightly uneven motor commands over the default sand for 1 s."""
+    config = RunConfig()
+    spec, _ = build_spec(config, rng_for(5, "track"), rng_for(5, "drive_train"))
+    sim = Simulation(spec, config)
+    for _ in range(100):
+        sim.control_step(np.array([0.5, 0.4, 0.6, 0.5]))
+    return sim
+
+
+def test_decoded_snapshot_equals_the_single_sample_read_outs(driven_sim):
+    sim = driven_sim
+    row = np.empty(sim.snapshot_size)
+    sim.snapshot(row)
+    out = sim.decode(row[None, :])
+    x, y, yaw = sim.pose()
+    np.testing.assert_array_equal(out["pos"][0, :2], [x, y])
+    assert out["yaw"][0] == pytest.approx(math.remainder(yaw, 2 * math.pi), abs=1e-12)
+    np.testing.assert_array_equal(out["angles"][0], sim.wheel_angles())
+    np.testing.assert_array_equal(out["rates"][0], sim.wheel_rates())
+    np.testing.assert_array_equal(out["hub_x"][0], sim.hub_speeds())
+    np.testing.assert_array_equal(out["loads"][0], sim.wheel_loads())
+    np.testing.assert_array_equal(out["slip"][0], sim.slip_ratios())
+    np.testing.assert_array_equal(np.concatenate([out["pos"][0], out["quat"][0]]),
+                                  sim.chassis_world_pose())
+    assert out["gyro_z"][0] == sim.body_rate_z()
+    assert out["clock"][0] == sim.sensor_time
+
+
+def test_sensors_describe_the_state_one_physics_step_back(driven_sim):
+    sim = driven_sim
+    assert sim.sensor_time == pytest.approx(sim.time - sim.model.opt.timestep, abs=1e-12)
+
+
+def test_slip_ratio_signs_and_limits():
+    from rover_sim.simulation import slip_ratio
+
+    rim = np.array([1.0, 0.5, 1.0, 0.0, 0.0])
+    hub = np.array([1.0, 1.0, 0.5, 1.0, 0.0])
+    np.testing.assert_array_equal(slip_ratio(rim, hub), [0.0, -0.5, 0.5, -1.0, 0.0])
+
+
+def test_rolling_resistance_is_c_rr_times_load_against_the_hub_motion(driven_sim):
+    sim = driven_sim
+    sim._apply_rolling_resistance()
+    c_rr = sim.config.track.rolling_resistance
+    axis = sim.data.xmat[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "chassis")]
+    axis = axis.reshape(3, 3)[:, 0]
+    for j, w in enumerate(("lf", "lb", "rf", "rb")):
+        body = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, f"wheel_{w}")
+        expected = -c_rr * sim.wheel_loads()[j] * math.tanh(100.0 * sim.hub_speeds()[j]) * axis
+        np.testing.assert_allclose(sim.data.xfrc_applied[body, :3], expected, rtol=1e-12)
+        np.testing.assert_array_equal(sim.data.xfrc_applied[body, 3:], 0.0)
+    # The forces checked are not trivially zero: loaded wheels that move.
+    assert ((sim.wheel_loads() > 10.0) & (sim.hub_speeds() > 0.05)).sum() >= 3

@@ -118,5 +118,6 @@
     <touch name="load_lb" site="tyre_lb"/>
     <touch name="load_rf" site="tyre_rf"/>
     <touch name="load_rb" site="tyre_rb"/>
+    <clock name="clock"/>
   </sensor>
 </mujoco>
