@@ -113,15 +113,29 @@ class CCCController(PIDController):
         self._eps = np.zeros(3)
         self._eps_rate = np.zeros(3)
         self._eps_integral = np.zeros(3)
+        # Without derivative filters the scalar path (see _call_scalar) runs, state in lists.
+        self._scalar = self._beta == 1.0 and self._unfiltered
+        self._coupling_lists = ([0.0] * 3, [0.0] * 3)  # eps, sum(eps T) of the scalar path
+        self._coupling_gains = list(zip(self._kp_c.tolist(), self._kd_c_over_dt.tolist(),
+                                        self._ki_c.tolist(), self._integrate_dt.tolist(),
+                                        strict=True))
+
+    def _sync(self) -> None:
+        super()._sync()
+        if self._scalar:
+            eps, eps_integral = self._coupling_lists
+            self._eps, self._eps_integral = np.array(eps), np.array(eps_integral)
 
     @property
     def sync_error(self) -> np.ndarray:
         """eps (3,) of the loops :data:`LOOP_NAMES`, eq. (1), rad."""
+        self._sync()
         return self._eps.copy()
 
     @property
     def coupling_integral(self) -> np.ndarray:
         """sum(eps T) (3,) of the coupling loops, rad s."""
+        self._sync()
         return self._eps_integral.copy()
 
     def _correction(self, w_a: np.ndarray, w_b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -129,6 +143,8 @@ class CCCController(PIDController):
         return _TO_B.dot(w_b * c) - _TO_A.dot(w_a * c)
 
     def __call__(self, commanded_rate: Any, measured_angle: Any) -> np.ndarray:
+        if self._scalar:
+            return self._call_scalar(commanded_rate, measured_angle)
         cmd, theta = check_inputs(commanded_rate, measured_angle)
         v, e = self._wheel_terms(cmd, theta)
 
@@ -163,3 +179,50 @@ class CCCController(PIDController):
         v -= self._correction(w_a, w_b, self._ki_c * (trial_c - self._eps_integral) * hold_c)
         self._eps_integral = np.where(hold_c, self._eps_integral, trial_c)
         return self._clip_with_anti_windup(v, e, trial_w)[0]
+
+    def _call_scalar(self, commanded_rate: Any, measured_angle: Any) -> np.ndarray:
+        """Eqs. (1)-(2) and the anti-windup of :meth:`__call__` in scalar floats, the loops of
+        :data:`LOOP_NAMES` written out (identical up to floating-point rounding; tests compare
+        both paths). Only without derivative filters (``tau_d = 0``, the default)."""
+        cmd, v, e = self._scalar_wheel_terms(commanded_rate, measured_angle)
+        d = self._lists[3]
+        # The a and b signals of each loop (rows of _A and _B): lf|lb, rf|rb, left|right mean.
+        c_a = (cmd[0], cmd[2], 0.5 * cmd[0] + 0.5 * cmd[1])
+        c_b = (cmd[1], cmd[3], 0.5 * cmd[2] + 0.5 * cmd[3])
+        d_a = (d[0], d[2], 0.5 * d[0] + 0.5 * d[1])
+        d_b = (d[1], d[3], 0.5 * d[2] + 0.5 * d[3])
+        eps, eps_integral = self._coupling_lists
+        omega_min = self.gains.omega_min
+        w_a, w_b, c, trial_c = [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3
+        for k, (kp, kd_dt, ki, integrate_dt) in enumerate(self._coupling_gains):
+            norm = max(abs(c_a[k]), abs(c_b[k]), omega_min)
+            w_a[k] = wa = c_b[k] / norm
+            w_b[k] = wb = c_a[k] / norm
+            d_eps = wa * d_a[k] - wb * d_b[k]  # eq. (1)
+            eps[k] = ek = eps[k] + d_eps
+            trial_c[k] = trial = eps_integral[k] + ek * integrate_dt
+            c[k] = kp * ek + kd_dt * d_eps + ki * trial
+        corr = _scalar_correction(w_a, w_b, c)  # eq. (2)
+        ki_w, dt, integral = self.wheel_gains.ki, self.dt, self._lists[1]
+        clipped = [abs(v[i] + ki_w * (integral[i] + e[i] * dt) + corr[i]) > 1.0
+                   for i in range(4)]
+        # Anti-windup: hold a coupling integral while any wheel it drives is clipped.
+        hold = (clipped[0] or clipped[1], clipped[2] or clipped[3], any(clipped))
+        held = [0.0] * 3
+        for k, (_, _, ki, _) in enumerate(self._coupling_gains):
+            if hold[k]:
+                held[k] = ki * (trial_c[k] - eps_integral[k])
+            else:
+                eps_integral[k] = trial_c[k]
+        if any(hold):
+            undo = _scalar_correction(w_a, w_b, held)
+            corr = [a - b for a, b in zip(corr, undo, strict=True)]
+        return np.array(self._scalar_integrate_and_clip(
+            [a + b for a, b in zip(v, corr, strict=True)], e))
+
+
+def _scalar_correction(w_a: list[float], w_b: list[float], c: list[float]) -> list[float]:
+    """Eq. (2) for (3,) loop outputs c: the duty added to lf, lb, rf, rb (``_TO_B``, ``_TO_A``)."""
+    a0, a1, a2 = (w * x for w, x in zip(w_a, c, strict=True))
+    b0, b1, b2 = (w * x for w, x in zip(w_b, c, strict=True))
+    return [-(a0 + a2), b0 - a2, b2 - a1, b1 + b2]

@@ -193,6 +193,13 @@ class PIDController:
         """The same arithmetic as the vector path, in scalar floats: on four wheels a numpy call
         costs more than the operation it performs, and this runs 100 times per simulated second.
         (Identical up to floating-point rounding; tests compare both paths.)"""
+        _, v, e = self._scalar_wheel_terms(commanded_rate, measured_angle)
+        return np.array(self._scalar_integrate_and_clip(v, e))
+
+    def _scalar_wheel_terms(
+        self, commanded_rate: Any, measured_angle: Any
+    ) -> tuple[list[float], list[float], list[float]]:
+        """Scalar :meth:`_wheel_terms`: (cmd, u without the integral term, e) as lists."""
         cmd = commanded_rate.tolist() if isinstance(commanded_rate, np.ndarray) else [
             float(x) for x in commanded_rate]
         theta = measured_angle.tolist() if isinstance(measured_angle, np.ndarray) else [
@@ -204,10 +211,11 @@ class PIDController:
             )
         if self._lists is None:
             self._lists = (list(theta), [0.0] * N_WHEELS, list(theta), [0.0] * N_WHEELS)
-        ref, integral, prev, delta = self._lists
+        ref, _, prev, delta = self._lists
         g, dt = self.wheel_gains, self.dt
-        kp, ki, c_cmd, kd_dt = g.kp, g.ki, self._c_cmd, self._kd_over_dt
-        u = [0.0] * N_WHEELS
+        kp, c_cmd, kd_dt = g.kp, self._c_cmd, self._kd_over_dt
+        v = [0.0] * N_WHEELS
+        e = [0.0] * N_WHEELS
         for i in range(N_WHEELS):
             th = theta[i]
             d = th - prev[i]
@@ -215,17 +223,25 @@ class PIDController:
             prev[i] = th
             r = ref[i] + cmd[i] * dt
             ref[i] = r
-            e = r - th
-            v = cmd[i] * c_cmd + kp * e - kd_dt * d
-            trial = integral[i] + e * dt
-            v += ki * trial
-            if v > 1.0 or v < -1.0:
-                if v * e > 0.0:  # held: the error pushes deeper into the limit
-                    v -= ki * (trial - integral[i])
+            e[i] = err = r - th
+            v[i] = cmd[i] * c_cmd + kp * err - kd_dt * d
+        return cmd, v, e
+
+    def _scalar_integrate_and_clip(self, v: list[float], e: list[float]) -> list[float]:
+        """Scalar integral term, conditional-integration anti-windup and clipping of
+        :meth:`__call__` / :meth:`_clip_with_anti_windup`; v is changed in place and returned."""
+        integral = self._lists[1]
+        ki, dt = self.wheel_gains.ki, self.dt
+        for i in range(N_WHEELS):
+            trial = integral[i] + e[i] * dt
+            u = v[i] + ki * trial
+            if u > 1.0 or u < -1.0:
+                if u * e[i] > 0.0:  # held: the error pushes deeper into the limit
+                    u -= ki * (trial - integral[i])
                 else:
                     integral[i] = trial
-                v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+                u = 1.0 if u > 1.0 else (-1.0 if u < -1.0 else u)
             else:
                 integral[i] = trial
-            u[i] = v
-        return np.array(u)
+            v[i] = u
+        return v

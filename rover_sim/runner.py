@@ -1,10 +1,12 @@
 """The one loop that owns the rates: physics, controller, sensors, driver, logging.
 
-Per control period (100 Hz by default): the driver reads the true pose and commands a twist;
-the firmware turns it into wheel rates; the encoders quantize the simulated wheel angles; the
-wheel controller (PID or CCC) sees only those counts; MuJoCo advances ``nstep`` physics steps;
-the gyro integrates the simulated body rate. Every ``control_steps_per_sample`` periods one row
-of the odometry log and of the ground truth is stored in preallocated arrays.
+Per control period (100 Hz by default): the driver (at its own, lower rate) reads the true pose
+and commands a twist; the firmware turns it into wheel rates; the encoders quantize the simulated
+wheel angles; the wheel controller (PID or CCC) sees only those counts; MuJoCo advances ``nstep``
+physics steps; one copy of every sensor reading is stored. Nothing else runs in the loop: the log
+rows (every ``control_steps_per_sample`` periods), the ground truth and the gyro's integration of
+the body rate over each period are computed from those copies after it, vectorised — the same
+arithmetic as a per-period step, without the Python cost between physics steps.
 
 Encoder counts come only from the simulated hinge angles; slip and skid only from contact and
 drive-train physics; the gyro only from MuJoCo's gyro sensor plus its documented noise model.
@@ -122,8 +124,8 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     snapshots = np.zeros((max_control + 1, sim.snapshot_size))
     operator_every = config.control_steps_per_operator
     operator_cmd = np.zeros((max_control // operator_every + 1, len(WHEELS)))
-    snapshot = sim.snapshot
-    snapshot(snapshots[0])
+    readings_now = sim.snapshot_view  # a live view of every sensor: read, never written
+    snapshots[0] = readings_now
     wall0 = time.perf_counter()
     k = 0
     done = False
@@ -144,7 +146,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         u = controller(cmd_rates, encoder_angles(angles_now))
         control_step(u)
         k += 1
-        snapshot(snapshots[k])
+        snapshots[k] = readings_now
         if k % check_every == 0:
             _check(sim)
             if progress is not None:

@@ -188,9 +188,17 @@ class Simulation:
         return int(self.model.nsensordata)
 
     def snapshot(self, out: np.ndarray) -> None:
-        """Copy every sensor reading into ``out`` (snapshot_size,): one memcpy per log row;
-        :meth:`decode` turns a stack of rows into named read-outs after the run."""
+        """Copy every sensor reading into ``out`` (snapshot_size,); :meth:`decode` turns a
+        stack of rows into named read-outs after the run."""
         np.copyto(out, self.data.sensordata)
+
+    @property
+    def snapshot_view(self) -> np.ndarray:
+        """(snapshot_size,) live read-only view of every sensor reading: ``rows[k] = view``
+        copies one snapshot with a single C call (the control loop's way)."""
+        view = self.data.sensordata.view()
+        view.flags.writeable = False
+        return view
 
     def decode(self, rows: np.ndarray) -> dict[str, np.ndarray]:
         """Named read-outs of (n, snapshot_size) snapshots, the same quantities and formulas as

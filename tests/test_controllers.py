@@ -387,3 +387,35 @@ def test_scalar_pid_path_matches_vector_path():
         np.testing.assert_allclose(fast(cmd, theta), vector(cmd, theta), rtol=0, atol=1e-12)
     np.testing.assert_allclose(fast.integral, vector.integral, atol=1e-12)
     np.testing.assert_allclose(fast.reference_angle, vector.reference_angle, atol=1e-12)
+
+
+@pytest.mark.parametrize("side_ki", [None, 2.0], ids=["default", "side-integral"])
+def test_scalar_ccc_path_matches_vector_path(side_ki):
+    """The scalar fast path of CCCController computes what the vectorised path computes,
+    through steering (unequal commands), saturation and both anti-windup branches."""
+    from dataclasses import replace
+
+    from controllers.ccc import CCCController
+    from controllers.tuning import CCCGains
+
+    gains = CCCGains()
+    if side_ki is not None:
+        gains = replace(gains, side=replace(gains.side, ki=side_ki))
+    fast, vector = CCCController(0.01, gains=gains), CCCController(0.01, gains=gains)
+    assert fast._scalar
+    vector._scalar = False
+    rng = np.random.default_rng(8)
+    plant = FourWheelPlant(coulomb=[0.4, 0.4, 1.4, 0.4])
+    clipped = 0
+    for k in range(3000):
+        if k % 50 == 0:  # steering steps, some beyond what the motors can follow
+            cmd = rng.uniform(-8.0, 8.0, 4)
+        theta = plant.encoder()
+        u = fast(cmd, theta)
+        np.testing.assert_allclose(u, vector(cmd, theta), rtol=0, atol=1e-12)
+        clipped += bool(np.any(np.abs(u) == 1.0))
+        plant.step(u)
+    assert 300 < clipped < 2700  # both the free and the saturated branches ran often
+    np.testing.assert_allclose(fast.integral, vector.integral, atol=1e-12)
+    np.testing.assert_allclose(fast.sync_error, vector.sync_error, atol=1e-12)
+    np.testing.assert_allclose(fast.coupling_integral, vector.coupling_integral, atol=1e-12)
