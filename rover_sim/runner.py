@@ -151,7 +151,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
             _check(sim)
             if progress is not None:
                 progress(min(k * dt_control / nominal, 0.99))
-    wall = time.perf_counter() - wall0
+    loop_wall = time.perf_counter() - wall0
     _check(sim)
     status = {DriverState.DONE: "stopped", DriverState.LOST: "lost"}.get(driver.state, "timeout")
 
@@ -199,6 +199,8 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         series[f"cmd_rate_{w}"] = cmd[:row, j]
         series[f"rate_{w}"] = rates[:row, j]
 
+    # The timed part ends here: the loop plus deriving its log, truth and series (the logging).
+    wall = time.perf_counter() - wall0
     end = path.end_point
     final = {"x": float(truth["x"][-1]), "y": float(truth["y"][-1]),
              "yaw": float(truth["yaw"][-1])}
@@ -216,6 +218,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
         "physics_steps": int(k * sim.nstep),
         "sim_time_s": float(t[-1]),
         "wall_time_s": wall,
+        "loop_wall_time_s": loop_wall,
         "final_pose": final,
         "end_point_distance_m": math.hypot(final["x"] - end[0], final["y"] - end[1]),
         "path_length_m": path.length_m,
