@@ -204,25 +204,29 @@ class CCCController(PIDController):
             c[k] = kp * ek + kd_dt * d_eps + ki * trial
         corr = _scalar_correction(w_a, w_b, c)  # eq. (2)
         ki_w, dt, integral = self.wheel_gains.ki, self.dt, self._lists[1]
-        clipped = [abs(v[i] + ki_w * (integral[i] + e[i] * dt) + corr[i]) > 1.0
-                   for i in range(4)]
+        for i in range(4):
+            v[i] += corr[i]
+        clipped = [abs(v[i] + ki_w * (integral[i] + e[i] * dt)) > 1.0 for i in range(4)]
         # Anti-windup: hold a coupling integral while any wheel it drives is clipped.
-        hold = (clipped[0] or clipped[1], clipped[2] or clipped[3], any(clipped))
-        held = [0.0] * 3
-        for k, (_, _, ki, _) in enumerate(self._coupling_gains):
-            if hold[k]:
-                held[k] = ki * (trial_c[k] - eps_integral[k])
-            else:
-                eps_integral[k] = trial_c[k]
-        if any(hold):
+        left, right = clipped[0] or clipped[1], clipped[2] or clipped[3]
+        if not (left or right):
+            eps_integral[:] = trial_c
+        else:
+            hold = (left, right, True)
+            held = [0.0] * 3
+            for k, (_, _, ki, _) in enumerate(self._coupling_gains):
+                if hold[k]:
+                    held[k] = ki * (trial_c[k] - eps_integral[k])
+                else:
+                    eps_integral[k] = trial_c[k]
             undo = _scalar_correction(w_a, w_b, held)
-            corr = [a - b for a, b in zip(corr, undo, strict=True)]
-        return np.array(self._scalar_integrate_and_clip(
-            [a + b for a, b in zip(v, corr, strict=True)], e))
+            for i in range(4):
+                v[i] -= undo[i]
+        return np.array(self._scalar_integrate_and_clip(v, e))
 
 
 def _scalar_correction(w_a: list[float], w_b: list[float], c: list[float]) -> list[float]:
     """Eq. (2) for (3,) loop outputs c: the duty added to lf, lb, rf, rb (``_TO_B``, ``_TO_A``)."""
-    a0, a1, a2 = (w * x for w, x in zip(w_a, c, strict=True))
-    b0, b1, b2 = (w * x for w, x in zip(w_b, c, strict=True))
+    a0, a1, a2 = w_a[0] * c[0], w_a[1] * c[1], w_a[2] * c[2]
+    b0, b1, b2 = w_b[0] * c[0], w_b[1] * c[1], w_b[2] * c[2]
     return [-(a0 + a2), b0 - a2, b2 - a1, b1 + b2]
