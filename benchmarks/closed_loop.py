@@ -8,8 +8,10 @@ one standing still), so the bare loop must step the same states. The closed-loop
 MuJoCo's integration state (qpos, qvel, ctrl, applied forces, warm start) before each control
 period; the bare loop loads ``model.xml`` written by that run, restores each recorded state with
 ``mj_setState`` (untimed) and times the same ``mj_step(model, data, nstep)`` call per control
-period. Both are timed in this one process, alternating, best of --repeat, so machine load
-affects both alike.
+period. Both are timed in this one process, alternating, --repeat pairs, so machine load
+affects both alike; the figure is the median ratio of the pairs. The closed loop's time is the
+run's ``wall_time_s``: the loop (driver, encoders, controller, rolling resistance, mj_step, one
+sensor snapshot per period) and the derivation of its log, truth and series afterwards.
 
     python benchmarks/closed_loop.py [--path winding] [--speed 400] [--controller pid]
 """
@@ -79,7 +81,8 @@ def main() -> None:
     p.add_argument("--path", default="winding")
     p.add_argument("--speed", type=float, default=400.0)
     p.add_argument("--controller", default="pid")
-    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--repeat", type=int, default=7, help="closed/bare pairs; the median ratio "
+                   "is the figure (shared machines: single pairs vary by +-5 %%)")
     p.add_argument("--timestep", type=float, default=None, help="physics step, s (default: the "
                    "run default); a smaller step puts more physics between control periods")
     args = p.parse_args()
@@ -103,7 +106,7 @@ def main() -> None:
     print(f"{args.path} {args.speed:g} mm/s {args.controller}: {steps} physics steps per run; "
           f"best closed loop {max(closed):.0f} steps/s, best bare {max(bare):.0f} steps/s, "
           f"ratio of bests {max(closed) / max(bare):.3f}, median ratio {np.median(ratios):.3f} "
-          "(target >= 0.85)")
+          f"(pairs {ratios.min():.3f}-{ratios.max():.3f}; target >= 0.85)")
 
 
 if __name__ == "__main__":
