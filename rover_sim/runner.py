@@ -171,10 +171,11 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     angles = readouts["angles"]
     counts = encoders.counts(angles)
     pos = readouts["pos"]
-    yaw = np.unwrap(np.concatenate(([yaw0], readouts["yaw"])))[1:]
+    # Row 0 is the start (the snapshot the start frame was read from): its yaw is exactly 0.
+    yaw = np.unwrap(readouts["yaw"] - readouts["yaw"][0])
     dx, dy = pos[:, 0] - x0, pos[:, 1] - y0
     tr = np.column_stack([readouts["clock"] - clock0, c0 * dx + s0 * dy, -s0 * dx + c0 * dy,
-                          yaw - yaw0, angles])
+                          yaw, angles])
     slip = readouts["slip"]
     rates = readouts["rates"]
     true_rate = readouts["gyro_z"]

@@ -99,6 +99,14 @@ def test_logged_counts_are_floor_of_logged_angles(flat_run):
         np.testing.assert_array_equal(log[w], expected)
 
 
+def test_first_row_is_the_start_and_rows_are_one_sampling_interval_apart(flat_run):
+    truth, info = flat_run.truth, flat_run.info
+    assert (truth["t"][0], truth["x"][0], truth["y"][0], truth["yaw"][0]) == (0.0, 0.0, 0.0, 0.0)
+    interval = 1.0 / info["sample_rate_hz"]
+    np.testing.assert_allclose(np.diff(truth["t"])[:-1], interval, rtol=1e-9)
+    assert 0.0 < np.diff(truth["t"])[-1] <= interval + 1e-9  # a last, partial interval
+
+
 def test_run_reports_its_counts_and_timing(flat_run):
     info = flat_run.info
     assert info["status"] == "stopped"
