@@ -9,14 +9,34 @@ import numpy as np
 
 from experiments.paper import load_table1, load_table2
 
-FINDINGS = """\
+def findings_markdown(claims: list[dict]) -> str:
+    """What the simulation shows and why it differs from the paper, stated with this
+    reproduction's own numbers (so the text never contradicts the claims above it)."""
+    by_id = {c["id"]: c for c in claims}
+    c1, c3 = by_id[1], by_id[3]
+    y = c1["y_rms_mm"]
+    cut = min(y["baseline"] / max(y[k], 1e-9) for k in ER_RULES)
+    numbers = (f"median Baseline over-count {c1['median_over_count_pct']:.1f} % of the distance "
+               f"(paper: 7-15 %); RMS of the Y errors Baseline {y['baseline']:.0f} mm, ER1 "
+               f"{y['er1']:.0f} mm, ER2 {y['er2']:.0f} mm ({cut:.1f}x; the paper: several-fold)")
+    if c1["along_track_holds"]:
+        head = f"**Along the track the paper's mechanism reproduces** ({numbers})."
+    else:
+        head = (f"**Along the track the paper's mechanism is present but weaker than published** "
+                f"in this reproduction ({numbers}).")
+    s = c3["s_by_speed"]
+    lower = [v for v, x in s.items() if x["ccc"] < x["pid"]]
+    change = [100 * (1 - x["ccc"] / x["pid"]) for x in s.values()]
+    ccc = (f"**CCC lowers S at {len(lower)} of {len(s)} speeds** (Figure 7; S changes by "
+           f"{-max(change):+.0f} to {-min(change):+.0f} %)" if s else "**No Figure 7 runs**")
+    return f"""\
 ### What the simulation shows, and why it differs
 
-- **Along the track the paper's mechanism reproduces.** Wheels on sand over-count (slip in the
-  skid-steer turns, a sunk wheel rolling on a smaller radius, climbing in and out of footprints),
-  and because the two wheels of a side are rigidly tied yet separately driven, the excess shows up
-  as front/back disagreement; taking the smaller count per interval (Fewest Pulses, Expert Rule
-  #1) removes most of it, and the remaining under-count from skidding wheels is small.
+- {head} Wheels on sand over-count (slip in the skid-steer turns, a sunk wheel rolling on a
+  smaller radius, climbing in and out of footprints), and because the two wheels of a side are
+  rigidly tied yet separately driven, part of the excess shows up as front/back disagreement,
+  which taking the smaller count per interval (Fewest Pulses, Expert Rule #1) removes; the part
+  that both wheels of a side share stays in every encoder rule.
 - **Sideways, encoder heading is worse than the paper's.** A rigid chassis kinematically makes
   omega = (v_R - v_L) / B at the hubs; encoder heading errs only by the longitudinal slip of the
   wheels it reads. In simulation both wheels of a side slip alike while turning (their PIDs hold
@@ -26,10 +46,12 @@ FINDINGS = """\
   comparison, which takes heading from the gyro, shows what the expert rules' displacements are
   worth when heading is right. Expert Rule #2 uses the gyro only when exactly one side passes the
   one-pulse test, which with 0.07 mm pulses is rare.
-- **CCC lowers S** (Figure 7), by 10-20 %: about the spread between two runs at one speed, so
-  with the paper's two runs per point the order can flip at one speed for some seeds
+- {ccc}: an effect about the size of the spread between two runs at one speed, so with the
+  paper's two runs per point the order can flip at one speed for some seeds
   (`rover-sim sweep experiments/specs/figure7.toml` runs more). Its effect on the end-point
   errors is smaller than the run-to-run spread."""
+
+
 STRAIGHT_LIMIT = 0.025  # claim 4: within 2.5 % of the 10 m distance
 ER_RULES = ("er1", "er2")
 
@@ -62,6 +84,8 @@ def check_claims(data: dict) -> list[dict]:
     claims.append({
         "id": 1,
         "along_track_holds": along,
+        "median_over_count_pct": 100 * float(np.median(over)) if wind else float("nan"),
+        "y_rms_mm": y_rms,
         "along_track_detail": (f"median Baseline over-count {100 * float(np.median(over)):.1f} %; "
                                "RMS of the Y component: " + ", ".join(
                                    f"{k} {v:.0f} mm" for k, v in y_rms.items())),
@@ -98,6 +122,7 @@ def check_claims(data: dict) -> list[dict]:
         "id": 3,
         "text": "Figure 7: S under CCC is below S under PID at each of the speeds.",
         "holds": all(s["ccc"] < s["pid"] for s in per.values()),
+        "s_by_speed": per,
         "detail": "; ".join(f"{v:g} mm/s: PID {s['pid']:.3f}, CCC {s['ccc']:.3f}"
                             for v, s in per.items()),
     })
@@ -272,7 +297,7 @@ def write_report(data: dict, out: Path) -> None:
             part = "holds" if c["along_track_holds"] else "does not hold"
             lines += [f"   Along the track (Y) alone it {part}: {c['along_track_detail']}."]
         lines += [""]
-    lines += [FINDINGS, ""]
+    lines += [findings_markdown(claims), ""]
     bad = [r["name"] for r in data["table1"] + data["table2_runs"] if r["status"] != "stopped"]
     if bad:
         lines += [f"Runs that did not stop at the End Point (kept in the tables, marked): "

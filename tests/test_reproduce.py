@@ -114,3 +114,26 @@ def test_existing_output_is_refused(smoke):
     out = _cli("reproduce", "--smoke", "--out", str(smoke))
     assert out.returncode == 2 and "--force" in out.stderr
     assert (smoke / "results.json").read_bytes() == before
+
+
+def _claims(along: bool, pid_s: float, ccc_s: float) -> list[dict]:
+    y = {"baseline": 600.0, "er1": 150.0 if along else 500.0, "er2": 120.0 if along else 400.0}
+    return [
+        {"id": 1, "along_track_holds": along, "median_over_count_pct": 5.0 if along else 1.0,
+         "y_rms_mm": y},
+        {"id": 3, "s_by_speed": {100.0: {"pid": pid_s, "ccc": ccc_s},
+                                 200.0: {"pid": 0.15, "ccc": 0.12}}},
+    ]
+
+
+def test_findings_follow_the_numbers_of_the_reproduction():
+    """The narrative under the claims is written from the claims' numbers, never against them."""
+    from experiments.report import findings_markdown
+
+    held = findings_markdown(_claims(True, 0.14, 0.11))
+    assert "mechanism reproduces" in held and "4.0x" in held
+    assert "CCC lowers S at 2 of 2 speeds" in held
+    failed = findings_markdown(_claims(False, 0.11, 0.14))
+    assert "present but weaker than published" in failed and "1.2x" in failed
+    assert "median Baseline over-count 1.0 %" in failed
+    assert "CCC lowers S at 1 of 2 speeds" in failed
