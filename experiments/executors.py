@@ -107,6 +107,23 @@ class LocalExecutor:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """ValueError unless a ``host:port`` Ray address accepts a TCP connection within
+    ``timeout_s`` (``ray.init`` itself retries for minutes against a wrong address)."""
+    import socket
+
+    target = address.split("://", 1)[-1]
+    if address == "auto" or ":" not in target:
+        return  # "auto" and bare names are Ray's to resolve
+    host, _, port = target.rpartition(":")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout_s):
+            pass
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        raise ValueError(f"cannot reach Ray at {address!r} ({reason})") from None
+
+
 class RayExecutor:
     """Tasks on Ray: the cluster at ``address`` (``ray start --head``), else a local instance.
 
@@ -134,6 +151,8 @@ class RayExecutor:
         self._owns = not ray.is_initialized()
         if self._owns:
             runtime_env = {"env_vars": {**WORKER_ENV_DEFAULTS, **WORKER_ENV}}
+            if address:
+                _check_reachable(address)
             try:
                 if address:
                     ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)

@@ -283,8 +283,10 @@ def _normalise(key: str, value: Any, where: str, table: str) -> Any:
     if kind.startswith("float") and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if kind.startswith("dict") and isinstance(value, dict):
-        return {k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                for k, v in value.items()}
+        for k, v in value.items():
+            if not isinstance(v, int | float) or isinstance(v, bool):
+                raise ValueError(f"{where}: [{table}] {key}.{k} must be a number, got {v!r}")
+        return {k: float(v) if isinstance(v, int) else v for k, v in value.items()}
     if not isinstance(value, str | int | float | bool | dict):
         raise ValueError(f"{where}: [{table}] {key}: unsupported value {value!r}")
     return value

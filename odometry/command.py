@@ -77,8 +77,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--trajectory",
         metavar="OUT.csv",
         default=None,
-        help="also write the pose after every interval (CSV t,x,y,theta)",
+        help="also write the pose after every interval (CSV t,x,y,theta); an existing file "
+        "is replaced only with --force",
     )
+    parser.add_argument("--force", action="store_true", help="let --trajectory replace a file")
+
+
+def _check_trajectory(path: str, log_path: str, force: bool) -> None:
+    """Refuse, before any work, a --trajectory that would lose data or cannot be written."""
+    if not path.strip():
+        raise ValueError("--trajectory must name a file")
+    if os.path.isdir(path):
+        raise ValueError(f"--trajectory {path} is a directory")
+    if os.path.exists(path):
+        if os.path.exists(log_path) and os.path.samefile(path, log_path):
+            raise ValueError(f"--trajectory {path} is the input log")
+        if not force:
+            raise ValueError(f"--trajectory {path} exists; choose a new file or --force")
+    directory = os.path.dirname(os.path.abspath(path))
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".check.", dir=directory))
+    except OSError as exc:
+        raise ValueError(
+            f"--trajectory {path}: cannot write into {directory} ({exc.strerror})") from None
 
 
 def _number(option: str, value: object) -> float:
@@ -136,11 +157,20 @@ def main(args: argparse.Namespace) -> int:
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r} (choose from {', '.join(RULES)})")
     metres_per_count = _positive("--metres-per-count", args.metres_per_count)
+    if metres_per_count > 1.0:
+        raise ValueError(f"--metres-per-count is a wheel's travel per count in m (the Pioneer "
+                         f"AT: 7e-5); got {args.metres_per_count!r}")
     correction = _number("--correction", args.correction)
+    if not 0.0 <= correction <= 1.0:
+        raise ValueError(f"--correction must lie in [0, 1] counts, got {args.correction!r}")
     if args.calibrate_track_width and args.track_width is not None:
         raise ValueError("give either --track-width or --calibrate-track-width, not both")
     if not args.calibrate_track_width:
         track_width = _positive("--track-width", args.track_width)
+        if not 0.01 <= track_width <= 100.0:
+            raise ValueError(f"--track-width is in m, within 0.01-100; got {args.track_width!r}")
+    if args.trajectory is not None:
+        _check_trajectory(args.trajectory, args.log, args.force)
     log = read_log(args.log)
     result: dict[str, float] = {}
     if args.calibrate_track_width:
@@ -149,7 +179,12 @@ def main(args: argparse.Namespace) -> int:
         track_width = calibrate_track_width(
             log, metres_per_count, rule=fit_rule, reference="gyro", correction=correction
         )
-    pose = dead_reckon(apply_rule(rule, log, metres_per_count, track_width, correction=correction))
+    with np.errstate(all="ignore"):  # a non-finite pose is reported below, in one line
+        pose = dead_reckon(
+            apply_rule(rule, log, metres_per_count, track_width, correction=correction))
+    if not np.isfinite(pose).all():
+        raise ValueError("the dead-reckoned pose is not finite: check --metres-per-count and "
+                         "--track-width (m) against the log's counts")
     x, y, theta = (float(v) for v in pose[-1])
     result.update(x=x, y=y, theta=theta)
     if args.calibrate_track_width:

@@ -236,7 +236,8 @@ def read_log(path: str | os.PathLike[str]) -> EncoderLog:
     Raises LogError naming the row (1 = first data row; the file line is given too) or column.
     Blank lines are skipped.
     """
-    with open(path, newline="") as f:
+    # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first column name.
+    with open(path, newline="", encoding="utf-8-sig") as f:
         reader = csv.reader(f)
         try:
             header = next(reader)
@@ -244,6 +245,8 @@ def read_log(path: str | os.PathLike[str]) -> EncoderLog:
             raise LogError(f"{os.fspath(path)}: empty file (no header row)") from None
         except csv.Error as exc:
             raise LogError(f"{os.fspath(path)}: line 1: {exc}") from None
+        except UnicodeDecodeError:
+            raise LogError(f"{os.fspath(path)}: not a UTF-8 text CSV file") from None
         try:
             t_col, g_col, left, right = _split_header(header)
         except LogError as exc:
@@ -264,6 +267,8 @@ def read_log(path: str | os.PathLike[str]) -> EncoderLog:
                 lines.append(reader.line_num)
         except csv.Error as exc:
             raise LogError(f"{os.fspath(path)}: line {reader.line_num}: {exc}") from None
+        except UnicodeDecodeError:
+            raise LogError(f"{os.fspath(path)}: not a UTF-8 text CSV file") from None
     if not rows:
         raise LogError(f"{os.fspath(path)}: no data rows after the header")
     columns = list(zip(*rows, strict=True))

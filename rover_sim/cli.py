@@ -98,6 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rover-sim: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        if os.environ.get("ROVER_SIM_DEBUG"):
+            raise
+        print(f"rover-sim {args.command}: error: out of memory", file=sys.stderr)
+        return 1
     except (ValueError, OSError, RuntimeError, ArithmeticError) as exc:
         if os.environ.get("ROVER_SIM_DEBUG"):
             raise

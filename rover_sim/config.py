@@ -20,6 +20,8 @@ PATH_NAMES = ("straight", "winding")
 #: The controllers' registry (``controllers.make_controller``), PID first as the paper's baseline.
 CONTROLLER_NAMES = tuple(sorted(controller_names(), key=lambda name: name != "pid"))
 WHEELS = ("lf", "lb", "rf", "rb")
+#: Heightfield size limit (4 M cells: 12 m x 2 m at 6 mm), against memory exhaustion.
+MAX_HEIGHTFIELD_CELLS = 4e6
 
 
 def _positive(obj: Any, *names: str) -> None:
@@ -97,8 +99,15 @@ class TrackConfig:
             raise ValueError("length_m must leave room for the 10 m path after start_margin_m")
         if not self.impedance_min < 0.95:
             raise ValueError(f"impedance_min must be below 0.95, got {self.impedance_min}")
-        if self.cell_m > 0.5:
-            raise ValueError(f"cell_m must be at most 0.5 m, got {self.cell_m}")
+        if not 0.005 <= self.cell_m <= 0.5:
+            raise ValueError(f"cell_m must be within 0.005-0.5 m, got {self.cell_m}")
+        cells = (self.length_m / self.cell_m) * (self.width_m / self.cell_m)
+        if cells > MAX_HEIGHTFIELD_CELLS:
+            raise ValueError(f"the heightfield would have {cells:.3g} cells (at most "
+                             f"{MAX_HEIGHTFIELD_CELLS:.0e}): raise cell_m or shrink the track")
+        if self.footprints_per_m2 > 100.0:
+            raise ValueError("footprints_per_m2 must be at most 100 (they would cover the track "
+                             f"several times over), got {self.footprints_per_m2}")
 
 
 @dataclass(frozen=True)
@@ -213,6 +222,8 @@ class RunConfig:
             )
         _positive(self, "speed_mm_s", "timestep_s", "control_rate_hz", "sample_rate_hz",
                   "operator_rate_hz")
+        if not 1e-4 <= self.timestep_s <= 0.02:
+            raise ValueError(f"timestep_s must be within 0.0001-0.02 s, got {self.timestep_s!r}")
         if not 50.0 <= self.speed_mm_s <= 1500.0:
             raise ValueError(f"speed_mm_s must be within 50-1500 mm/s, got {self.speed_mm_s:g}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
@@ -310,12 +321,22 @@ def _build(cls: type, data: dict[str, Any], where: str):
     if unknown:
         raise ValueError(f"{where}: unknown parameter(s) {', '.join(unknown)}")
     types = {f.name: str(f.type) for f in dataclasses.fields(cls)}
-    for key, value in data.items():  # 100 and 100.0 are the same speed
-        if "float" in types[key] and isinstance(value, int) and not isinstance(value, bool):
-            data[key] = float(value)
+    for key, value in data.items():
+        kind = types[key]
+        if kind.startswith("dict") or not ("float" in kind or "int" in kind):
+            continue
+        if value is None and "None" in kind:
+            continue
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            raise ValueError(f"{key} must be a number, got {value!r}")
+        if "float" in kind and isinstance(value, int):  # 100 and 100.0 are the same speed
+            try:
+                data[key] = float(value)
+            except OverflowError:
+                raise ValueError(f"{key} is too large, got {value!r}") from None
     try:
         return cls(**data)
-    except (TypeError, AttributeError) as exc:  # wrong types reaching __post_init__
+    except (TypeError, AttributeError, OverflowError) as exc:  # wrong types reaching checks
         raise ValueError(f"{where}: {exc}") from None
 
 

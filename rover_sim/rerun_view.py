@@ -38,6 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     out.add_argument("--rrd-only", action="store_true",
                      help="only make sure DIR/recording.rrd exists (build it if missing); "
                      "print its path; no viewer")
+    p.add_argument("--force", action="store_true", help="let --save replace an existing FILE.rrd")
     p.add_argument("--web", action="store_true",
                    help="serve the web viewer (rerun --web-viewer) instead of the native one; "
                    "runs until Ctrl-C")
@@ -170,6 +171,9 @@ def main(args: argparse.Namespace) -> int:
     run_dir: Path = args.run_dir
     check_run_dir(run_dir)
     if args.save is not None:
+        from rover_sim.run_files import check_recording
+
+        check_recording(args.save, "--save", force=args.force)
         print(build_recording(run_dir, args.save))
         return 0
     rrd = recording_for(run_dir)

@@ -76,27 +76,35 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     return RunConfig().with_overrides(overrides)
 
 
-def check_writable(path: Path, option: str) -> None:
-    """Refuse, before any work, a file path whose directory cannot be written."""
+def write_recording(result, path: Path) -> None:
+    """The run's recording at ``path``, written beside it and moved into place (atomic)."""
     import os
     import tempfile
 
-    parent = Path(path).resolve().parent
+    from rover_sim.rerun_log import record_run
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".rrd", dir=path.resolve().parent)
+    os.close(fd)
     try:
-        os.rmdir(tempfile.mkdtemp(prefix=".check.", dir=parent))
-    except OSError as exc:
-        raise ValueError(f"{option} {path}: cannot write into {parent} ({exc.strerror})") from None
+        record_run(result, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def main(args: argparse.Namespace) -> int:
-    from rover_sim.run_files import check_out_dir, write_run
+    from rover_sim.run_files import check_out_dir, check_recording, write_run
     from rover_sim.runner import simulate
 
     config = config_from_args(args)
     check_out_dir(args.out, force=args.force)
     inside = args.rerun is not None and args.rerun.resolve().parent == args.out.resolve()
-    if args.rerun is not None and not inside:
-        check_writable(args.rerun, "--rerun")
+    if args.rerun is not None:
+        if args.rerun.suffix != ".rrd":
+            raise ValueError(f"--rerun {args.rerun}: a Rerun recording is a FILE.rrd")
+        if not inside:  # inside, it is written with the run (and replaced with it by --force)
+            check_recording(args.rerun, "--rerun", force=args.force)
 
     def progress(frac: float) -> None:
         if not args.quiet:
@@ -113,7 +121,7 @@ def main(args: argparse.Namespace) -> int:
         if inside:  # written with the run's other files, all or nothing
             extra[args.rerun.name] = lambda path: record_run(result, path)
         else:  # first, so that a failure leaves no half-finished set of files
-            record_run(result, args.rerun)
+            write_recording(result, args.rerun)
     write_run(result, args.out, force=args.force, extra_files=extra)
     info = result.info
     summary = {k: info[k] for k in ("status", "final_pose", "end_point_distance_m", "sim_time_s",

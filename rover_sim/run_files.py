@@ -8,6 +8,7 @@ only once the new one is complete.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -22,13 +23,26 @@ TRUTH_COLUMNS = ("t", "x", "y", "yaw", "angle_lf", "angle_lb", "angle_rf", "angl
 SERIES_FILE = "series.csv"
 
 
-def check_out_dir(out: Path, *, force: bool = False) -> None:
-    """Refuse, before any work, an output that exists (unless ``force``) or cannot be written."""
+def check_out_dir(out: Path, *, force: bool = False, marker: str = "run.json") -> None:
+    """Refuse, before any work, an output that exists (unless ``force``) or cannot be written.
+
+    ``force`` replaces only an earlier output of this tool (a directory holding ``marker``):
+    a directory of other files is never deleted.
+    """
+    if not str(out).strip():
+        raise ValueError("--out must name a directory")
     out = Path(out)
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        raise ValueError(f"--out {out} is the current directory or holds it; choose a new one")
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise ValueError(f"--out {out} already holds files; choose a new directory or --force")
+    if out.is_dir() and any(out.iterdir()):
+        if not force:
+            raise ValueError(f"--out {out} already holds files; choose a new directory or --force")
+        if not (out / marker).is_file():
+            raise ValueError(f"--out {out} holds files that are not a rover-sim output (no "
+                             f"{marker}); not replaced, even with --force")
     parent = out.resolve().parent
     try:  # missing parents are made, as mkdir -p would
         parent.mkdir(parents=True, exist_ok=True)
@@ -38,6 +52,27 @@ def check_out_dir(out: Path, *, force: bool = False) -> None:
         os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.check.", dir=parent))
     except OSError as exc:
         raise ValueError(f"--out {out}: cannot write into {parent} ({exc.strerror})") from None
+
+
+def check_writable(path: Path, option: str) -> None:
+    """Refuse, before any work, a file path whose directory cannot be written."""
+    parent = Path(path).resolve().parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".check.", dir=parent))
+    except OSError as exc:
+        raise ValueError(f"{option} {path}: cannot write into {parent} ({exc.strerror})") from None
+
+
+def check_recording(path: Path, option: str, *, force: bool) -> None:
+    """Refuse, before any work, a recording path that is no ``.rrd`` file, would replace an
+    existing file without ``force``, or lies in a directory that cannot be written."""
+    if path.suffix != ".rrd":
+        raise ValueError(f"{option} {path}: a Rerun recording is a FILE.rrd")
+    if path.is_dir():
+        raise ValueError(f"{option} {path} is a directory")
+    if path.exists() and not force:
+        raise ValueError(f"{option} {path} exists; choose a new file or --force")
+    check_writable(path, option)
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], formats: dict[str, str]) -> None:
@@ -95,11 +130,24 @@ def replace_dir(tmp: Path, out: Path) -> None:
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """A CSV written by ``write_csv`` back as columns of float64 (counts as int64)."""
+    """A CSV written by ``write_csv`` back as columns of float64 (counts as int64); a file that
+    is not such a table is one ValueError naming it."""
     path = Path(path)
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    try:
+        with open(path, encoding="utf-8") as f:
+            header = f.readline().strip().split(",")
+            body = f.read()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a text CSV file") from None
+    if not body.strip():
+        raise ValueError(f"{path} has no data rows")
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {str(exc).splitlines()[0]}") from None
+    if data.shape[1] != len(header):
+        raise ValueError(f"{path}: {data.shape[1]} values per row under {len(header)} column "
+                         "names")
     cols = {}
     for j, name in enumerate(header):
         col = data[:, j]
@@ -112,8 +160,15 @@ def read_run(run_dir: Path) -> dict:
     run_dir = Path(run_dir)
     if not (run_dir / "run.json").is_file():
         raise ValueError(f"{run_dir} is not a run directory (no run.json)")
+    try:
+        info = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{run_dir / 'run.json'} is not valid JSON ({exc})") from None
+    if not isinstance(info, dict) or not isinstance(info.get("config", {}), dict):
+        raise ValueError(f"{run_dir / 'run.json'} is not a run's record (expected an object "
+                         "with a 'config' object)")
     out = {
-        "info": json.loads((run_dir / "run.json").read_text()),
+        "info": info,
         "log": read_csv(run_dir / "log.csv"),
         "truth": read_csv(run_dir / "truth.csv"),
     }

@@ -27,6 +27,9 @@ _DEG_PER_SQRT_H = math.pi / 180.0 / 60.0  # 1 deg/sqrt(h) in rad/sqrt(s)
 # --------------------------------------------------------------------------------------------------
 
 
+MAX_COUNTS_PER_REV = 2**31
+
+
 @dataclass(frozen=True)
 class EncoderConfig:
     """Incremental wheel encoders.
@@ -44,6 +47,9 @@ class EncoderConfig:
         cpr = self.counts_per_rev
         if isinstance(cpr, bool) or not isinstance(cpr, int | np.integer) or cpr <= 0:
             raise ValueError(f"counts_per_rev must be a positive integer, got {cpr!r}")
+        if cpr > MAX_COUNTS_PER_REV:
+            raise ValueError(f"counts_per_rev must be at most 2**31 (counts stay exact in a "
+                             f"float64 log over 10^6 revolutions), got {cpr!r}")
 
     def metres_per_count(self, wheel_radius: float) -> float:
         """Wheel travel per count, m, for a wheel of radius ``wheel_radius`` (m)."""

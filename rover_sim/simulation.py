@@ -23,6 +23,20 @@ from rover_sim.track import Heightfield, make_heightfield
 _BAD_STATE = [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
               int(mujoco.mjtWarning.mjWARN_BADQACC)]
 MODEL_DIR = Path(__file__).resolve().parents[1] / "models" / "pioneer_at"
+#: MuJoCo's warning texts of this process, newest last (see ``_collect_mujoco_warnings``).
+MUJOCO_MESSAGES: list[str] = []
+
+
+def _collect_mujoco_warnings() -> None:
+    """Keep MuJoCo's warnings (bad QACC, ...) instead of printing them to stderr and writing
+    MUJOCO_LOG.TXT into the working directory: the simulator reports a diverged run in one line
+    of its own (``Simulation.warnings``). Left alone if the user installed a handler."""
+    if mujoco.get_mju_user_warning() is None:
+        def keep(message: str) -> None:
+            MUJOCO_MESSAGES.append(str(message))
+            del MUJOCO_MESSAGES[:-20]
+
+        mujoco.set_mju_user_warning(keep)
 SCENE_XML = MODEL_DIR / "scene.xml"
 
 
@@ -112,6 +126,7 @@ class Simulation:
     """
 
     def __init__(self, spec: mujoco.MjSpec, config: RunConfig):
+        _collect_mujoco_warnings()
         self.spec = spec
         self.config = config
         self.model = spec.compile()

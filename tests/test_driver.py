@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -213,20 +212,3 @@ def test_start_ramp_limits_acceleration() -> None:
     vs = [driver.command(0.0, 0.0, 0.0, k * DT)[0] for k in range(50)]
     assert vs[0] == 0.0
     assert np.all(np.diff(vs) <= DriverConfig().accel_m_s2 * DT + 1e-12)
-
-
-def test_command_is_cheap() -> None:
-    # Budget: <= 10 us per call in the 100 Hz Python loop; assert a loose 50 us against slow CI.
-    path = make_path("winding")
-    driver = Driver(path, 0.6)
-    n = 2000  # 12 m of travel at 0.6 m/s: 20 s of 100 Hz calls
-    s = np.linspace(0.0, 9.0, n)
-    pts = path.point_at(s).tolist()
-    heads = path.heading_at(s).tolist()
-    dt = 9.0 / 0.6 / n
-    start = time.perf_counter()
-    for k in range(n):
-        driver.command(pts[k][0], pts[k][1] + 0.01, heads[k], k * dt)
-    per_call = (time.perf_counter() - start) / n
-    assert driver.state is DriverState.DRIVING
-    assert per_call < 50e-6

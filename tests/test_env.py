@@ -172,7 +172,12 @@ def test_encoder_counts_are_the_quantized_wheel_angles():
 
 
 def test_gyro_z_is_the_quantized_angle_difference_over_the_period():
-    env = RoverEnv()
+    from rover_sim.config import RunConfig
+    from rover_sim.sensors import GyroConfig
+
+    quiet = GyroConfig(arw_deg_per_sqrt_h=0.0, bias_instability_deg_per_h=0.0,
+                       turn_on_bias_sigma_deg_per_h=0.0, scale_factor_sigma_ppm=0.0)
+    env = RoverEnv(RunConfig(gyro=quiet))
     env.reset()
     q = env.config.gyro.angle_quantum_rad
     dt = env.control_timestep
@@ -180,7 +185,8 @@ def test_gyro_z_is_the_quantized_angle_difference_over_the_period():
         gyro_z = float(env.step(np.array(a)).observation["gyro_z"])
         steps = gyro_z * dt / q
         assert steps == pytest.approx(round(steps), abs=1e-6)  # a whole number of quanta
-    assert gyro_z == pytest.approx(env.physics.body_rate_z(), abs=0.05)
+    # Without noise terms: the body rate held over the period, to one angle quantum per period.
+    assert gyro_z == pytest.approx(env.physics.body_rate_z(), abs=1.01 * q / dt)
     assert gyro_z < -0.1  # left wheels forward, right back: clockwise
 
 

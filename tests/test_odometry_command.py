@@ -199,3 +199,45 @@ def test_odometry_never_imports_mujoco():
     code += "print('mujoco' in sys.modules, 'rover_sim' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     assert out.stdout.split() == ["False", "False"], out.stderr
+
+
+BASE = ["--rule", "er2", "--metres-per-count", "0.001", "--track-width", "0.4"]
+
+
+def test_trajectory_never_replaces_the_log_or_an_existing_file(log_path, tmp_path):
+    same = odometry(log_path, *BASE, "--trajectory", log_path)
+    assert same.returncode == 2 and "is the input log" in same.stderr
+    assert log_path.read_text() == LOG
+    other = tmp_path / "mine.csv"
+    other.write_text("keep")
+    refused = odometry(log_path, *BASE, "--trajectory", other)
+    assert refused.returncode == 2 and "--force" in refused.stderr
+    assert other.read_text() == "keep"
+    replaced = odometry(log_path, *BASE, "--trajectory", other, "--force")
+    assert replaced.returncode == 0, replaced.stderr
+    assert other.read_text().startswith("t,x,y,theta")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--rule", "er1", "--metres-per-count", "1e308", "--track-width", "0.4"],
+     "--metres-per-count"),
+    (["--rule", "er1", "--metres-per-count", "0.001", "--track-width", "1e-320"],
+     "--track-width"),
+    (["--rule", "er1", "--metres-per-count", "0.001", "--track-width", "0.4", "--correction", "2"],
+     "--correction"),
+])
+def test_out_of_range_options_are_one_line(log_path, args, needle):
+    out = odometry(log_path, *args)
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], out.stderr
+
+
+def test_a_byte_order_mark_is_not_part_of_the_first_column(tmp_path):
+    path = tmp_path / "exported.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + LOG.encode())
+    plain = tmp_path / "plain.csv"
+    plain.write_text(LOG)
+    a, b = odometry(path, *BASE), odometry(plain, *BASE)
+    assert a.returncode == 0, a.stderr
+    assert json.loads(a.stdout) == json.loads(b.stdout)

@@ -142,6 +142,39 @@ def test_view_of_a_bad_directory_is_one_line_exit_2(tmp_path, bad):
     assert not (tmp_path / "x.rrd").exists()
 
 
+def test_view_save_never_replaces_a_file_without_force(run_dir, tmp_path):
+    log_before = (run_dir / "log.csv").read_bytes()
+    proc = rover_sim("view", str(run_dir), "--save", str(run_dir / "log.csv"))
+    assert proc.returncode == 2 and ".rrd" in proc.stderr
+    assert (run_dir / "log.csv").read_bytes() == log_before
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"keep")
+    proc = rover_sim("view", str(run_dir), "--save", str(old))
+    assert proc.returncode == 2 and "--force" in proc.stderr and old.read_bytes() == b"keep"
+    proc = rover_sim("view", str(run_dir), "--save", str(old), "--force")
+    assert proc.returncode == 0, proc.stderr
+    assert old.read_bytes() != b"keep"
+
+
+@pytest.mark.parametrize("damage", ["header-only log", "run.json a list", "run.json not json"])
+def test_view_of_a_damaged_run_is_one_line_exit_2(run_dir, tmp_path, damage):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    if damage == "header-only log":
+        (copy / "log.csv").write_text((run_dir / "log.csv").read_text().splitlines()[0] + "\n")
+    elif damage == "run.json a list":
+        (copy / "run.json").write_text("[1, 2]")
+    else:
+        (copy / "run.json").write_text("{oops")
+    proc = rover_sim("view", str(copy), "--save", str(tmp_path / "x.rrd"))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(copy) in lines[0], proc.stderr
+    assert not (tmp_path / "x.rrd").exists()
+
+
 def test_view_without_a_display_is_one_line_exit_2(result, tmp_path):
     run = write_run(result, tmp_path / "run")
     env = {k: v for k, v in os.environ.items()

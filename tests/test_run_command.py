@@ -66,6 +66,13 @@ def test_counts_in_the_files_are_floor_of_the_angles_in_the_files(run_dir):
     (["--path", "straight", "--speed", "100", "--set", "extra_friction_nm=[1]"], "extra_friction"),
     (["--path", "straight", "--speed", "100", "--set", "warp=9"], "warp"),
     (["--path", "straight", "--speed", "100", "--set", "friction"], "KEY=VALUE"),
+    (["--path", "straight", "--speed", "100", "--set", "controller_bandwidth_rad_s=abc"],
+     "controller_bandwidth_rad_s must be a number"),
+    (["--path", "straight", "--speed", "100", "--set", "cell_m=1e-5"], "cell_m"),
+    (["--path", "straight", "--speed", "100", "--set", "timestep_s=1e-320"], "timestep_s"),
+    (["--path", "straight", "--speed", "100", "--set", "friction=1" + "0" * 400], "friction"),
+    (["--path", "straight", "--speed", "100", "--cpr", "1" + "0" * 20], "counts_per_rev"),
+    (["--path", "straight", "--speed", "100", "--rerun", "log.csv"], ".rrd"),
 ])
 def test_bad_input_is_refused_with_one_line(tmp_path, args, needle):
     out = tmp_path / "r"
@@ -97,3 +104,40 @@ def test_recording_inside_the_run_directory_and_missing_parents(tmp_path):
     result = _run(*FAST, "--out", str(out), "--rerun", str(out / "recording.rrd"), "--quiet")
     assert result.returncode == 0, result.stderr
     assert (out / "recording.rrd").stat().st_size > 0 and (out / "log.csv").is_file()
+
+
+def test_force_replaces_only_a_run_directory(tmp_path):
+    """--force never deletes a directory that is not a rover-sim run."""
+    theirs = tmp_path / "thesis"
+    theirs.mkdir()
+    (theirs / "thesis.tex").write_text("years of work")
+    result = _run(*FAST, "--out", str(theirs), "--force", "--quiet")
+    assert result.returncode == 2 and "not a rover-sim output" in result.stderr
+    assert (theirs / "thesis.tex").read_text() == "years of work"
+
+
+@pytest.mark.parametrize("target", ["log.csv", "run.json"])
+def test_recording_never_replaces_a_file_of_the_run(run_dir, target):
+    before = (run_dir / target).read_bytes()
+    result = _run(*FAST, "--out", str(run_dir), "--force", "--rerun", str(run_dir / target))
+    assert result.returncode == 2 and ".rrd" in result.stderr
+    assert (run_dir / target).read_bytes() == before
+
+
+def test_existing_recording_is_not_replaced_without_force(tmp_path):
+    old = tmp_path / "old.rrd"
+    old.write_bytes(b"keep")
+    result = _run(*FAST, "--out", str(tmp_path / "r"), "--rerun", str(old))
+    assert result.returncode == 2 and "--force" in result.stderr
+    assert old.read_bytes() == b"keep" and not (tmp_path / "r").exists()
+
+
+def test_diverged_physics_is_one_line_and_leaves_no_mujoco_log(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "rover_sim.cli", "run", *FAST, "--out", str(tmp_path / "r"),
+         "--quiet", "--set", "rolling_resistance=1e6"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "diverged" in lines[0], result.stderr
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists() and not (tmp_path / "r").exists()

@@ -212,3 +212,37 @@ def test_rolling_resistance_is_c_rr_times_load_against_the_hub_motion(driven_sim
         np.testing.assert_array_equal(sim.data.xfrc_applied[body, 3:], 0.0)
     # The forces checked are not trivially zero: loaded wheels that move.
     assert ((sim.wheel_loads() > 10.0) & (sim.hub_speeds() > 0.05)).sum() >= 3
+
+
+@pytest.fixture(scope="module")
+def quiet_gyro_winding():
+    """A winding run whose gyro has no noise terms (only the angle quantum)."""
+    from rover_sim.sensors import GyroConfig
+
+    quiet = GyroConfig(arw_deg_per_sqrt_h=0.0, bias_instability_deg_per_h=0.0,
+                       turn_on_bias_sigma_deg_per_h=0.0, scale_factor_sigma_ppm=0.0)
+    return simulate(RunConfig(path="winding", speed_mm_s=1000.0, seed=2, gyro=quiet),
+                    keep_sim=True)
+
+
+def test_logged_gyro_integrates_to_the_true_heading(quiet_gyro_winding):
+    """A noise-free gyro's logged mean rates sum to the true yaw (within the chassis tilt on
+    rough sand and the hold of the body rate over each 10 ms period: 15 mrad over a run that
+    swings its heading by more than a radian)."""
+    r = quiet_gyro_winding
+    t, gyro_z, yaw = r.log["t"], r.log["gyro_z"], r.truth["yaw"]
+    heading = np.concatenate([[0.0], np.cumsum(gyro_z[1:] * np.diff(t))])
+    assert np.ptp(yaw) > 1.0
+    assert np.abs(heading - yaw).max() < 0.015
+
+
+def test_logged_angles_are_the_hinges_as_integrated_by_mujoco(quiet_gyro_winding):
+    """The last logged angles, read independently from the hinge state at the end: MuJoCo's
+    sensors describe the state one step back, and qpos advanced by timestep * qvel since."""
+    r = quiet_gyro_winding
+    m, d = r.sim.model, r.sim.data
+    for w in ("lf", "lb", "rf", "rb"):
+        joint = m.joint(w)
+        before = d.qpos[joint.qposadr[0]] - m.opt.timestep * d.qvel[joint.dofadr[0]]
+        assert r.truth[f"angle_{w}"][-1] == pytest.approx(before, abs=1e-9)
+    assert abs(r.truth["angle_lf"][-1]) > 50.0  # the wheels turned many times
