@@ -177,7 +177,7 @@ def main(args: argparse.Namespace) -> int:
         raise ValueError(f"--jobs must be a positive integer, got {args.jobs}")
     if args.seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {args.seed}")
-    check_out_dir(out, force=args.force)
+    check_out_dir(out, force=args.force, marker="results.json")
     parent = out.resolve().parent
     overrides = {}
     for item in args.set:

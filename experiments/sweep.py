@@ -388,8 +388,9 @@ def check_out_dir(out: Path, spec: SweepSpec) -> bool:
         return False
     try:
         old = parse_spec(copy.read_text(), where=str(copy))
-    except ValueError:
-        old = None
+    except (ValueError, UnicodeDecodeError):
+        raise ValueError(f"--out {out}: its sweep record {copy} is unreadable; give a new "
+                         "--out") from None
     if old != spec:
         raise ValueError(f"{out} was made from a different spec ({copy}); give a new --out or "
                          "the same spec")
