@@ -419,11 +419,14 @@ def run_sweep(spec: SweepSpec, spec_text: str, out: str | os.PathLike, executor,
     resuming = check_out_dir(out, spec)
     plan = make_plan(spec)
     runs_dir, cal_dir = out / "runs", out / "calibrations"
-    if not resuming:  # the spec first: a directory with anything in it has its spec.toml
-        out.mkdir(parents=True, exist_ok=True)
-        _write_text(out / "spec.toml", spec_text)
-    runs_dir.mkdir(exist_ok=True)
-    cal_dir.mkdir(exist_ok=True)
+    try:
+        if not resuming:  # the spec first: a directory with anything in it has its spec.toml
+            out.mkdir(parents=True, exist_ok=True)
+            _write_text(out / "spec.toml", spec_text)
+        runs_dir.mkdir(exist_ok=True)
+        cal_dir.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     for stale in itertools.chain(runs_dir.glob(".*.tmp"), cal_dir.glob(".*.tmp")):
         stale.unlink(missing_ok=True)  # left by a sweep killed mid-write
 
