@@ -9,6 +9,7 @@ import numpy as np
 
 from experiments.paper import load_table1, load_table2
 
+
 def findings_markdown(claims: list[dict]) -> str:
     """What the simulation shows and why it differs from the paper, stated with this
     reproduction's own numbers (so the text never contradicts the claims above it)."""
@@ -88,10 +89,13 @@ def check_claims(data: dict) -> list[dict]:
         "y_rms_mm": y_rms,
         "along_track_detail": (f"median Baseline over-count {100 * float(np.median(over)):.1f} %; "
                                "RMS of the Y component: " + ", ".join(
-                                   f"{k} {v:.0f} mm" for k, v in y_rms.items())),
+                                   f"{k} {v:.0f} mm" for k, v in y_rms.items())
+                               if wind else "no winding runs"),
         "text": "Winding path, Baseline: large end-point errors dominated by over-count along the "
                 "track (paper: Y +714 to +1563 mm, 7-15 % of the distance); Expert Rules #1 and "
-                "#2 cut them several-fold (paper: mostly under 150 mm).",
+                "#2 cut them several-fold (paper: mostly under 150 mm). Criterion (this "
+                "reproduction's, not the paper's): every Baseline Y > 0, over-count >= 3 % of "
+                "the distance, Baseline RMS >= 3x each expert rule's.",
         "holds": holds,
         "detail": (f"Baseline Y {min(ys):+.0f} to {max(ys):+.0f} mm "
                    f"({100 * min(over):.1f}-{100 * max(over):.1f} % of the distance); RMS error "
@@ -104,8 +108,9 @@ def check_claims(data: dict) -> list[dict]:
     claims.append({
         "id": 2,
         "text": "Table II: RMS end-point error of Baseline at least 3x that of Expert Rule #2 "
-                "under both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC), and "
-                "Baseline under CCC below Baseline under PID.",
+                "under both controllers (paper: 365 -> 56 mm PID, 266 -> 71 mm CCC: 6.5x and "
+                "3.7x), and Baseline under CCC below Baseline under PID. Criterion (this "
+                "reproduction's, not the paper's): ratio >= 3x.",
         "holds": all(r >= 3 for r in ratios.values())
         and t2["ccc"]["baseline_mm"] < t2["pid"]["baseline_mm"],
         "detail": (f"PID {t2['pid']['baseline_mm']:.0f} -> {t2['pid']['er2_mm']:.0f} mm "
@@ -133,7 +138,9 @@ def check_claims(data: dict) -> list[dict]:
                           default=float("nan"))
     claims.append({
         "id": 4,
-        "text": "Straight path: every rule within 2.5 % of the distance (250 mm over 10 m).",
+        "text": "Straight path: every rule's end-point error small (paper, Table I: at most "
+                "229 mm over 10 m). Criterion (this reproduction's, not the paper's): within "
+                "2.5 % of the distance (250 mm over 10 m).",
         "holds": bool(straight) and all(w <= STRAIGHT_LIMIT * 10000 for w in worst.values()),
         "detail": "largest error: " + ", ".join(f"{k} {v:.0f} mm" for k, v in worst.items()),
     })
@@ -144,15 +151,30 @@ def _fmt(v: float) -> str:
     return f"{v:+.0f}"
 
 
+def paper_counterparts(sim: list[dict], paper: list[dict]) -> list[dict | None]:
+    """The paper's Table I row beside each simulated row: the n-th simulated run at a path and
+    speed pairs with the n-th paper row at that path and speed; None where the paper has none."""
+    by_key: dict[tuple[str, float], list[dict]] = {}
+    for p in paper:
+        by_key.setdefault((p["path"], float(p["speed_mm_s"])), []).append(p)
+    seen: dict[tuple[str, float], int] = {}
+    out = []
+    for r in sim:
+        key = (r["path"], float(r["speed_mm_s"]))
+        n = seen.get(key, 0)
+        seen[key] = n + 1
+        rows = by_key.get(key, [])
+        out.append(rows[n] if n < len(rows) else None)
+    return out
+
+
 def table1_markdown(data: dict) -> str:
-    paper = load_table1()
     sim = data["table1"]
     lines = [
         "| path | speed mm/s | Baseline X | Y | ER1 X | Y | ER2 X | Y | gyro-heading X | Y | S |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for i, r in enumerate(sim):
-        p = paper[i] if i < len(paper) and paper[i]["path"] == r["path"] else None
+    for r, p in zip(sim, paper_counterparts(sim, load_table1()), strict=True):
         cells = [r["path"], f"{r['speed_mm_s']:g}"]
         for rule in ("baseline", "er1", "er2"):
             for axis in ("x", "y"):

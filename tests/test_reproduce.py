@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -73,6 +74,15 @@ def test_report_and_figures(smoke):
     for png in ("fig7_effectiveness.png", "fig8_baseline_winding.png", "fig9_table1_errors.png",
                 "fig10_expert_rule_2.png"):
         assert (smoke / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # Table I sets each run beside the paper's run at the same path and speed (the smoke's
+    # 1500 mm/s straight run beside the paper's first 1500 mm/s run, not its 50 mm/s one).
+    for path, speed, paper_x, paper_y in (("straight", 1500, "(-19)", "(+95)"),
+                                          ("winding", 500, "(-10)", "(+734)")):
+        lines = [line for line in report.splitlines()
+                 if re.match(rf"\| {path}( \(\w+\))? \| {speed} \|", line)]
+        assert len(lines) == 1, (path, speed)
+        cells = [c.strip() for c in lines[0].strip("|").split("|")]
+        assert cells[2].endswith(paper_x) and cells[3].endswith(paper_y), lines[0]
     runs = sorted(p.name for p in (smoke / "runs").iterdir())
     assert "calibration_pid" in runs and "calibration_ccc" in runs
     assert (smoke / "runs" / runs[0] / "log.csv").is_file()
@@ -93,6 +103,49 @@ def test_errors_are_against_the_true_end_pose(smoke):
     # Paper frame: Y along the track = x, X lateral (to the right) = -y.
     assert (pose["x"] - truth_end["x"]) * 1000 == pytest.approx(row["baseline"]["y_mm"], abs=0.5)
     assert -(pose["y"] - truth_end["y"]) * 1000 == pytest.approx(row["baseline"]["x_mm"], abs=0.5)
+
+
+#: Each results.json rule key, its function in the odometry package, and which calibrated track
+#: width it uses (experiments/evaluation.py: Baseline its own; the others Expert Rule #1's).
+RULE_FUNCTIONS = {"baseline": ("baseline", "baseline"), "fewest": ("fewest_pulses", "er1"),
+                  "er1": ("expert_rule_1", "er1"), "er2": ("expert_rule_2", "er1"),
+                  "gyro_heading": ("gyro_heading", "er1")}
+
+
+def test_every_rules_errors_are_against_the_true_end_pose(smoke):
+    """Every rule's X and Y error of every run equals re-applying the rule to the saved log with
+    the calibration's track width (itself refitted from the calibration run's saved log)."""
+    import odometry
+
+    data = json.loads((smoke / "results.json").read_text())
+    widths = data["calibration_track_width_m"]
+    for controller in ("pid", "ccc"):
+        run = smoke / "runs" / f"calibration_{controller}"
+        mpc = json.loads((run / "run.json").read_text())["metres_per_count"]
+        log = odometry.read_log(run / "log.csv")
+        for rule in ("baseline", "er1"):
+            assert odometry.calibrate_track_width(log, mpc, rule=rule) == pytest.approx(
+                widths[controller][rule], rel=1e-9)
+    rows = data["table1"] + data["table2_runs"]
+    assert {r["controller"] for r in rows} == {"pid", "ccc"} and len(rows) == 4
+    for row in rows:
+        run = smoke / "runs" / row["name"]
+        info = json.loads((run / "run.json").read_text())
+        log = odometry.read_log(run / "log.csv")
+        truth_end = info["final_pose"]
+        for key, (function, width) in RULE_FUNCTIONS.items():
+            rule = getattr(odometry, function)
+            b = widths[row["controller"]][width]
+            x, y, _ = odometry.final_pose(rule(log, info["metres_per_count"], b))
+            # Paper frame, mm: X lateral, positive to the right of travel (-y); Y along (x).
+            where = f"{row['name']} {key}"
+            assert row[key]["x_mm"] == pytest.approx(-1000 * (y - truth_end["y"]), abs=1e-3), where
+            assert row[key]["y_mm"] == pytest.approx(1000 * (x - truth_end["x"]), abs=1e-3), where
+    # The rules differ (Fewest Pulses equals Expert Rule #1 with two encoders a side, c = 0.5).
+    for row in rows:
+        values = {k: (row[k]["x_mm"], row[k]["y_mm"]) for k in ("baseline", "er1", "er2",
+                                                                 "gyro_heading")}
+        assert len(set(values.values())) == 4, values
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -90,6 +90,7 @@ def test_tiny_grid_gives_one_row_per_run_and_rule(tmp_path):
     assert {r["rule"] for r in rows} == set(RULE_NAMES)
     assert all(r["status"] in ("stopped", "lost", "timeout") for r in rows)
     assert all(float(r["travelled_m"]) > 5.0 for r in rows)
+    _check_rows_against_the_evaluation(out, spec, rows)
     import pyarrow.parquet as pq
 
     table = pq.read_table(out / "results.parquet")
@@ -102,6 +103,56 @@ def test_tiny_grid_gives_one_row_per_run_and_rule(tmp_path):
     for png in ("error_vs_speed.png", "error_vs_friction.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "spec.toml").read_text() == spec_text
+
+
+def _check_rows_against_the_evaluation(out: Path, spec: sweep.SweepSpec,
+                                       rows: list[dict]) -> None:
+    """One finished run's rows are what experiments.evaluation computes for that run, re-simulated
+    here with the calibration's track widths; its Baseline error is also recomputed by hand."""
+    import numpy as np
+
+    import odometry
+    from experiments.evaluation import evaluate, run_statistics
+    from rover_sim.config import RunConfig
+    from rover_sim.runner import simulate
+
+    run = sweep.make_plan(spec).runs[-1]
+    rec = json.loads((out / "runs" / f"{run.run_id}.json").read_text())
+    cal = json.loads((out / "calibrations" / f"{run.calibration_id}.json").read_text())
+    assert rec["track_widths"] == cal["track_widths"]
+    mine = {r["rule"]: r for r in rows if r["run_id"] == run.run_id}
+    assert list(mine) == list(RULE_NAMES)
+    assert {r["seed"] for r in mine.values()} == {str(run.params["seed"])}
+    assert {r["speed_mm_s"] for r in mine.values()} == {str(run.params["speed_mm_s"])}
+
+    result = simulate(RunConfig.from_dict(run.config))
+    expected = evaluate(result.log, result.truth, result.info, cal["track_widths"])
+    stats = run_statistics(result.log, result.truth)
+    for rule, row in mine.items():
+        for column in ("x_mm", "y_mm", "error_mm", "theta_error_deg", "track_width_m"):
+            assert float(row[column]) == pytest.approx(expected[rule][column], rel=1e-9,
+                                                       abs=1e-9), (rule, column)
+        # Baseline has its own calibrated width; the others use Expert Rule #1's.
+        width = cal["track_widths"]["baseline" if rule == "baseline" else "er1"]
+        assert float(row["track_width_m"]) == width, rule
+        for column in ("s_left", "s_right", "travelled_m"):
+            assert float(row[column]) == pytest.approx(stats[column], rel=1e-9), column
+        assert row["status"] == result.info["status"]
+    # Baseline by hand: the odometry package, then the paper's frame (X = -y, Y = x, mm).
+    log = result.log
+    elog = odometry.from_arrays(log["t"], log["gyro_z"], np.stack([log["lf"], log["lb"]], 1),
+                                np.stack([log["rf"], log["rb"]], 1))
+    x, y, _ = odometry.final_pose(odometry.baseline(elog, result.info["metres_per_count"],
+                                                    cal["track_widths"]["baseline"]))
+    assert float(mine["baseline"]["x_mm"]) == pytest.approx(
+        -1000 * (y - result.truth["y"][-1]), abs=1e-6)
+    assert float(mine["baseline"]["y_mm"]) == pytest.approx(
+        1000 * (x - result.truth["x"][-1]), abs=1e-6)
+    # The rules give different end points (Fewest Pulses equals Expert Rule #1 with two
+    # encoders a side and c = 0.5).
+    ends = {(mine[r]["x_mm"], mine[r]["y_mm"]) for r in ("baseline", "er1", "er2",
+                                                         "gyro-heading")}
+    assert len(ends) == 4
 
 
 def _sweep_cmd(spec: Path, out: Path, *extra: str) -> list[str]:
@@ -176,6 +227,7 @@ def test_resume_after_sigkill_loses_and_repeats_nothing(tmp_path):
     ("[grid]\nseed = [1]\n[calibration]\nfriction = 0.3\n", "[calibration] 'friction' cannot"),
     ("[grid]\nseed = [1\n", "not valid TOML"),
     ("", "needs a [grid]"),
+    ("[grid]\nextra_friction_nm = [{lb = 1979-05-27}]\n", "extra_friction_nm.lb must be a number"),
 ])
 def test_bad_spec_is_refused_with_one_line(tmp_path, capsys, text, message):
     out = tmp_path / "out"
@@ -213,10 +265,11 @@ def test_out_dir_of_another_spec_is_refused(tmp_path, capsys):
 
 
 def test_diverging_physics_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path):
-    # A rolling resistance of 1000 x the normal load at a 50 ms step blows the physics up in
-    # a few steps; its setting's calibration fails, so its run is recorded as failed.
+    # A rolling resistance of 1000 x the normal load at a 20 ms step (the largest allowed) blows
+    # the physics up in a few steps; its setting's calibration fails, so its run is recorded as
+    # failed.
     text = ("[grid]\nrolling_resistance = [0.06, 1000.0]\n"
-            "[fixed]\ntimestep_s = 0.05\ncontrol_rate_hz = 20\nsample_rate_hz = 10\n"
+            "[fixed]\ntimestep_s = 0.02\ncontrol_rate_hz = 50\nsample_rate_hz = 10\n"
             "operator_rate_hz = 10\npath = \"straight\"\n"
             "speed_mm_s = 1500\n[calibration]\nspeed_mm_s = 1500\n")
     spec, spec_text = sweep.load_spec(write_spec(tmp_path, text))
