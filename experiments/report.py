@@ -10,10 +10,20 @@ import numpy as np
 from experiments.paper import load_table1, load_table2
 
 
-def findings_markdown(claims: list[dict]) -> str:
+def findings_markdown(claims: list[dict], track_widths: dict | None = None,
+                      geometric_track_m: float | None = None) -> str:
     """What the simulation shows and why it differs from the paper, stated with this
-    reproduction's own numbers (so the text never contradicts the claims above it)."""
+    reproduction's own numbers (so the text never contradicts the claims above it).
+    ``track_widths``: the calibrated effective track widths, {controller: {rule: m}};
+    ``geometric_track_m``: the model's wheel track B, m."""
     by_id = {c["id"]: c for c in claims}
+    widths = [w for c in (track_widths or {}).values() for w in c.values()]
+    if widths and geometric_track_m:
+        b = geometric_track_m
+        track = (f"effective tracks of {min(widths):.2f}-{max(widths):.2f} m, "
+                 f"{min(widths) / b:.1f}-{max(widths) / b:.1f} B")
+    else:
+        track = "an effective track well above B"
     c1, c3 = by_id[1], by_id[3]
     y = c1["y_rms_mm"]
     cut = min(y["baseline"] / max(y[k], 1e-9) for k in ER_RULES)
@@ -42,7 +52,7 @@ def findings_markdown(claims: list[dict]) -> str:
   omega = (v_R - v_L) / B at the hubs; encoder heading errs only by the longitudinal slip of the
   wheels it reads. In simulation both wheels of a side slip alike while turning (their PIDs hold
   them at the same commanded rate), so even the less-slipping wheel slips, every encoder rule
-  needs an effective track of ~1.5 B, and its heading drifts by degrees over a run. The lateral (X)
+  needs {track} (fitted here), and its heading drifts by degrees over a run. The lateral (X)
   errors that follow dominate the full end-point errors of the winding runs. The gyro-heading
   comparison, which takes heading from the gyro, shows what the expert rules' displacements are
   worth when heading is right. Expert Rule #2 uses the gyro only when exactly one side passes the
@@ -50,7 +60,13 @@ def findings_markdown(claims: list[dict]) -> str:
 - {ccc}: an effect about the size of the spread between two runs at one speed, so with the
   paper's two runs per point the order can flip at one speed for some seeds
   (`rover-sim sweep experiments/specs/figure7.toml` runs more). Its effect on the end-point
-  errors is smaller than the run-to-run spread."""
+  errors is smaller than the run-to-run spread.
+- **Calibrated, not fitted.** The paper prints no property of its sand, gearboxes or controller;
+  sand friction, rolling resistance, softness and the wheel-loop bandwidth were chosen inside
+  physical ranges so that the simulated experiments show the paper's effects
+  (`models/pioneer_at/README.md` lists what was tried). The along-track agreement is partly by
+  that design; no result is set by hand, and encoder counts and gyro rates come only from the
+  simulated wheel angles and body rate."""
 
 
 STRAIGHT_LIMIT = 0.025  # claim 4: within 2.5 % of the 10 m distance
@@ -307,7 +323,8 @@ def write_report(data: dict, out: Path) -> None:
         "controller: "
         + ", ".join(f"{c}: Baseline {w['baseline']:.3f} m, ER {w['er1']:.3f} m"
                     for c, w in data["calibration_track_width_m"].items())
-        + " (geometric 0.394 m).",
+        + (f" (geometric {data['geometric_track_width_m']:.3f} m)."
+           if "geometric_track_width_m" in data else "."),
         "",
         "## The paper's claims",
         "",
@@ -319,7 +336,8 @@ def write_report(data: dict, out: Path) -> None:
             part = "holds" if c["along_track_holds"] else "does not hold"
             lines += [f"   Along the track (Y) alone it {part}: {c['along_track_detail']}."]
         lines += [""]
-    lines += [findings_markdown(claims), ""]
+    lines += [findings_markdown(claims, data.get("calibration_track_width_m"),
+                                data.get("geometric_track_width_m")), ""]
     bad = [r["name"] for r in data["table1"] + data["table2_runs"] if r["status"] != "stopped"]
     if bad:
         lines += [f"Runs that did not stop at the End Point (kept in the tables, marked): "

@@ -155,8 +155,10 @@ def evaluate_all(runs: list[PlannedRun], results: dict[str, dict]) -> dict:
                          "s_left": float(np.mean([r["s_left"] for r in sel])),
                          "s_right": float(np.mean([r["s_right"] for r in sel])),
                          "runs": len(sel)})
-    return {"calibration_track_width_m": widths, "table1": rows["table1"], "table2": table2,
-            "table2_runs": rows["table2"], "fig7": fig7}
+    geometric = results[f"calibration_{CONTROLLER_NAMES[0]}"]["info"]["track_width_m"]
+    return {"geometric_track_width_m": geometric, "calibration_track_width_m": widths,
+            "table1": rows["table1"], "table2": table2, "table2_runs": rows["table2"],
+            "fig7": fig7}
 
 
 def rms(rows: list[dict], rule_key: str) -> float:
