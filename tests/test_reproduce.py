@@ -190,6 +190,6 @@ def test_findings_follow_the_numbers_of_the_reproduction():
     assert "present but weaker than published" in failed and "1.2x" in failed
     assert "median Baseline over-count 1.0 %" in failed
     assert "CCC lowers S at 1 of 2 speeds" in failed
-    widths = {"pid": {"baseline": 0.60, "er1": 0.58}, "ccc": {"baseline": 0.62, "er1": 0.57}}
+    widths = {"pid": {"baseline": 0.60, "er1": 0.58}, "ccc": {"baseline": 0.64, "er1": 0.56}}
     fitted = findings_markdown(_claims(True, 0.14, 0.11), widths, 0.4)
-    assert "effective tracks of 0.57-0.62 m, 1.4-1.6 B" in fitted
+    assert "effective tracks of 0.56-0.64 m, 1.4-1.6 B" in fitted
