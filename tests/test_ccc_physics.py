@@ -70,8 +70,9 @@ def test_ccc_keeps_a_stiff_wheel_with_its_partner():
     "path,speed", [("winding", 100.0), ("winding", 600.0), ("straight", 1500.0)]
 )
 def test_ccc_synchronisation_error_stays_bounded(winding_100, path, speed):
-    """At every tested speed the front/back synchronisation error stays bounded and does not
-    grow over the run: its RMS in the last third is not above that of the first third."""
+    """At every tested speed the front/back synchronisation error stays bounded (below 1 rad)
+    and does not grow without bound: its RMS in the last third is at most 1.5x that of the first
+    third (or of 0.02 rad, the level of encoder and terrain noise, when the start is quieter)."""
     if (path, speed) == ("winding", 100.0):
         result = winding_100["ccc", 0]
     else:
