@@ -16,6 +16,7 @@ and the sampling period T (Eq. 3-4) is the difference of consecutive ``t``.
 from __future__ import annotations
 
 import csv
+import io
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -237,38 +238,41 @@ def read_log(path: str | os.PathLike[str]) -> EncoderLog:
     Blank lines are skipped.
     """
     # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first column name.
-    with open(path, newline="", encoding="utf-8-sig") as f:
-        reader = csv.reader(f)
-        try:
-            header = next(reader)
-        except StopIteration:
-            raise LogError(f"{os.fspath(path)}: empty file (no header row)") from None
-        except csv.Error as exc:
-            raise LogError(f"{os.fspath(path)}: line 1: {exc}") from None
-        except UnicodeDecodeError:
-            raise LogError(f"{os.fspath(path)}: not a UTF-8 text CSV file") from None
-        try:
-            t_col, g_col, left, right = _split_header(header)
-        except LogError as exc:
-            raise LogError(f"{os.fspath(path)}: {exc}") from None
-        ncol = len(header)
-        rows: list[list[str]] = []
-        lines: list[int] = []
-        try:
-            for row in reader:
-                if not row or (len(row) == 1 and not row[0].strip()):
-                    continue
-                if len(row) != ncol:
-                    raise LogError(
-                        f"{os.fspath(path)}: row {len(rows) + 1} (line {reader.line_num}) has "
-                        f"{len(row)} fields, the header has {ncol}"
-                    )
-                rows.append(row)
-                lines.append(reader.line_num)
-        except csv.Error as exc:
-            raise LogError(f"{os.fspath(path)}: line {reader.line_num}: {exc}") from None
-        except UnicodeDecodeError:
-            raise LogError(f"{os.fspath(path)}: not a UTF-8 text CSV file") from None
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            text = f.read()
+    except UnicodeDecodeError:
+        raise LogError(f"{os.fspath(path)}: not a UTF-8 text CSV file") from None
+    if "\x00" in text:  # numpy's string parse would drop it silently
+        line = text.count("\n", 0, text.index("\x00")) + 1
+        raise LogError(f"{os.fspath(path)}: line {line} holds a NUL byte (not a text CSV)")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = next(reader)
+    except StopIteration:
+        raise LogError(f"{os.fspath(path)}: empty file (no header row)") from None
+    except csv.Error as exc:
+        raise LogError(f"{os.fspath(path)}: line 1: {exc}") from None
+    try:
+        t_col, g_col, left, right = _split_header(header)
+    except LogError as exc:
+        raise LogError(f"{os.fspath(path)}: {exc}") from None
+    ncol = len(header)
+    rows: list[list[str]] = []
+    lines: list[int] = []
+    try:
+        for row in reader:
+            if not row or (len(row) == 1 and not row[0].strip()):
+                continue
+            if len(row) != ncol:
+                raise LogError(
+                    f"{os.fspath(path)}: row {len(rows) + 1} (line {reader.line_num}) has "
+                    f"{len(row)} fields, the header has {ncol}"
+                )
+            rows.append(row)
+            lines.append(reader.line_num)
+    except csv.Error as exc:
+        raise LogError(f"{os.fspath(path)}: line {reader.line_num}: {exc}") from None
     if not rows:
         raise LogError(f"{os.fspath(path)}: no data rows after the header")
     columns = list(zip(*rows, strict=True))

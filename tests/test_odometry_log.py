@@ -80,6 +80,7 @@ def test_log_arrays_are_read_only(tmp_path):
         (GOOD.replace("0.01", "nan"), ["row 2", "'gyro_z'"]),
         (GOOD.replace("-0.02", "inf"), ["row 3", "'gyro_z'"]),
         (GOOD.replace("-0.02", "fast"), ["row 3", "'gyro_z'", "number"]),
+        (GOOD.replace("0.1,110,5,", "0.1,110\x00,5,"), ["line 3", "NUL byte"]),
     ],
 )
 def test_bad_logs_are_refused_naming_row_or_column(tmp_path, text, fragments):
@@ -109,3 +110,10 @@ def test_from_arrays_accepts_integral_floats_and_refuses_fractions():
         from_arrays([0, 0], [0, 0], [0, 1], [0, 1])
     with pytest.raises(LogError, match="shape"):
         from_arrays([0, 1, 2], [0, 0, 0], [0, 1], [0, 1, 2])
+
+
+def test_a_log_that_is_not_utf8_text_is_refused_in_one_line(tmp_path):
+    path = tmp_path / "binary.csv"
+    path.write_bytes(b"t,lf,lb,rf,rb,gyro_z\n\xff\xfe\x00\x01\n")
+    with pytest.raises(LogError, match="not a UTF-8 text CSV file"):
+        read_log(path)
