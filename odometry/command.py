@@ -140,6 +140,7 @@ def write_trajectory(path: str | os.PathLike[str], t: np.ndarray, pose: np.ndarr
                 header="t,x,y,theta",
                 comments="",
             )
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -193,3 +194,10 @@ def main(args: argparse.Namespace) -> int:
         write_trajectory(args.trajectory, log.t, pose)
     print(json.dumps(result))
     return 0
+
+
+def _umask() -> int:
+    """The process's file-creation mask (read without changing it for long)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

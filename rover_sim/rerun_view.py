@@ -59,6 +59,7 @@ def check_run_dir(run_dir: Path) -> None:
 def build_recording(run_dir: Path, path: Path) -> Path:
     """The run's recording written to ``path`` (atomically: a partial file never stays)."""
     from rover_sim.rerun_log import record_run
+    from rover_sim.run_files import public_file_mode
 
     path = Path(path)
     parent = path.resolve().parent
@@ -68,6 +69,7 @@ def build_recording(run_dir: Path, path: Path) -> Path:
     os.close(fd)
     try:
         record_run(run_dir, tmp)
+        os.chmod(tmp, public_file_mode())  # mkstemp makes it private
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -82,11 +82,13 @@ def write_recording(result, path: Path) -> None:
     import tempfile
 
     from rover_sim.rerun_log import record_run
+    from rover_sim.run_files import public_file_mode
 
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".rrd", dir=path.resolve().parent)
     os.close(fd)
     try:
         record_run(result, tmp)
+        os.chmod(tmp, public_file_mode())  # mkstemp makes it private
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

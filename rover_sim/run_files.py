@@ -75,6 +75,13 @@ def check_recording(path: Path, option: str, *, force: bool) -> None:
     check_writable(path, option)
 
 
+def public_file_mode() -> int:
+    """The mode a new file gets from ``open`` under the process's umask (mkstemp's are 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write_csv(path: Path, columns: dict[str, np.ndarray], formats: dict[str, str]) -> None:
     names = list(columns)
     n = len(columns[names[0]])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -70,6 +71,9 @@ def test_prints_the_final_pose_and_writes_the_trajectory(log_path, tmp_path):
     np.testing.assert_allclose(rows[1, 1:], [0.010, 0.0, 0.0], atol=1e-15)
     np.testing.assert_allclose(rows[-1, 1:], [pose["x"], pose["y"], pose["theta"]], rtol=1e-14)
     assert not list(tmp_path.glob(".trajectory-*"))  # no temporary file left behind
+    mask = os.umask(0)
+    os.umask(mask)
+    assert out_csv.stat().st_mode & 0o777 == 0o666 & ~mask  # not mkstemp's private 0600
 
 
 def test_calibrated_track_width_is_reported(tmp_path):

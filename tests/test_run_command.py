@@ -155,3 +155,20 @@ def test_force_replaces_a_directory_that_holds_the_marker(tmp_path, monkeypatch)
         check_out_dir(earlier, force=True)  # not a run directory (no run.json)
     with pytest.raises(ValueError, match="current directory"):
         check_out_dir(Path("."), force=True)
+
+
+def test_recording_outside_the_run_gets_the_usual_file_mode(tmp_path):
+    """Written atomically through a private temporary file, it still ends up 0666 & ~umask."""
+    import os
+
+    from rover_sim.run_files import public_file_mode
+
+    rrd = tmp_path / "outside.rrd"
+    result = _run(*FAST, "--out", str(tmp_path / "r"), "--rerun", str(rrd), "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert rrd.stat().st_size > 0
+    assert rrd.stat().st_mode & 0o777 == public_file_mode()
+    mask = os.umask(0)
+    os.umask(mask)
+    assert public_file_mode() == 0o666 & ~mask
+    assert not list(tmp_path.glob(".outside.rrd.*"))
