@@ -92,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if getattr(args, "_module", None) is None:
         parser.print_help()
+        print("rover-sim: error: a command is required (see above)", file=sys.stderr)
         return 2
     try:
         return int(args._module.main(args) or 0)

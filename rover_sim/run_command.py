@@ -73,7 +73,16 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         if key not in parameter_names():
             raise ValueError(f"--set: unknown parameter {key!r}")
         overrides[key] = parse_value(value)
-    return RunConfig().with_overrides(overrides)
+    try:
+        return RunConfig().with_overrides(overrides)
+    except ValueError as exc:  # name the option the user typed, beside the parameter
+        message = str(exc)
+        for option, key in (("--speed", "speed_mm_s"), ("--cpr", "counts_per_rev"),
+                            ("--friction", "friction"), ("--seed", "seed")):
+            if message.startswith(f"{key} ") and not any(
+                    item.startswith(f"{key}=") for item in args.set):
+                raise ValueError(f"{option}: {message}") from None
+        raise
 
 
 def write_recording(result, path: Path) -> None:
