@@ -56,19 +56,20 @@ def check_run_dir(run_dir: Path) -> None:
                          "write one with `rover-sim run --out DIR`")
 
 
-def build_recording(run_dir: Path, path: Path) -> Path:
-    """The run's recording written to ``path`` (atomically: a partial file never stays)."""
+def build_recording(source, path: Path, option: str = "--save") -> Path:
+    """The recording of ``source`` (a run directory or a ``RunResult``) written to ``path``,
+    atomically: a partial file never stays; ``option`` names ``path`` in errors."""
     from rover_sim.rerun_log import record_run
     from rover_sim.run_files import public_file_mode
 
     path = Path(path)
     parent = path.resolve().parent
     if not parent.is_dir():
-        raise ValueError(f"--save {path}: directory {parent} does not exist")
+        raise ValueError(f"{option} {path}: directory {parent} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".rrd", dir=parent)
     os.close(fd)
     try:
-        record_run(run_dir, tmp)
+        record_run(source, tmp)
         os.chmod(tmp, public_file_mode())  # mkstemp makes it private
         os.replace(tmp, path)
     except BaseException:

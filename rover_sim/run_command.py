@@ -85,25 +85,6 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         raise
 
 
-def write_recording(result, path: Path) -> None:
-    """The run's recording at ``path``, written beside it and moved into place (atomic)."""
-    import os
-    import tempfile
-
-    from rover_sim.rerun_log import record_run
-    from rover_sim.run_files import public_file_mode
-
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".rrd", dir=path.resolve().parent)
-    os.close(fd)
-    try:
-        record_run(result, tmp)
-        os.chmod(tmp, public_file_mode())  # mkstemp makes it private
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def main(args: argparse.Namespace) -> int:
     from rover_sim.run_files import check_out_dir, check_recording, write_run
     from rover_sim.runner import simulate
@@ -132,7 +113,9 @@ def main(args: argparse.Namespace) -> int:
         if inside:  # written with the run's other files, all or nothing
             extra[args.rerun.name] = lambda path: record_run(result, path)
         else:  # first, so that a failure leaves no half-finished set of files
-            write_recording(result, args.rerun)
+            from rover_sim.rerun_view import build_recording
+
+            build_recording(result, args.rerun, "--rerun")
     write_run(result, args.out, force=args.force, extra_files=extra)
     info = result.info
     summary = {k: info[k] for k in ("status", "final_pose", "end_point_distance_m", "sim_time_s",
