@@ -38,7 +38,7 @@ class WheelPlant:
         coulomb_friction: tau_c, gearbox dry friction (N m). Ignored by the linear design.
         viscous_friction: b, gearbox viscous friction (N m s/rad).
         rotor_inertia: motor rotor and gears reflected to the wheel shaft (kg m^2).
-        wheel_inertia: wheel and tyre about its axle (kg m^2).
+        wheel_inertia: wheel and tyre about its axle (kg m^2; the MJCF wheel body's 0.0059).
         vehicle_mass: whole vehicle (kg); a gripping wheel carries m r^2 / 4 of it.
         wheel_radius: r (m).
     """
@@ -49,7 +49,7 @@ class WheelPlant:
     coulomb_friction: float = 0.4
     viscous_friction: float = 0.02
     rotor_inertia: float = 0.03
-    wheel_inertia: float = 0.0074
+    wheel_inertia: float = 0.0059
     vehicle_mass: float = 26.0
     wheel_radius: float = 0.111
 

@@ -78,9 +78,9 @@ class PIDGains:
         tau_d: time constant of the first-order filter on the first-difference rate (s); 0 = none.
     """
 
-    kp: float = 1.203
-    ki: float = 3.008
-    kd: float = 0.1022
+    kp: float = 1.188
+    ki: float = 2.969
+    kd: float = 0.1002
     tau_d: float = 0.0
 
     def __post_init__(self) -> None:
@@ -110,8 +110,8 @@ class CCCGains:
     """
 
     wheel: PIDGains = PIDGains()
-    pair: PIDGains = PIDGains(kp=0.1504, ki=0.1880, kd=0.01117)
-    side: PIDGains = PIDGains(kp=0.1504, ki=0.0, kd=0.01117)
+    pair: PIDGains = PIDGains(kp=0.1485, ki=0.1856, kd=0.01066)
+    side: PIDGains = PIDGains(kp=0.1485, ki=0.0, kd=0.01066)
     omega_min: float = 0.1
 
     def __post_init__(self) -> None:

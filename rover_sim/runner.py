@@ -101,7 +101,6 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     speed = config.speed_mm_s / 1000.0
     driver = Driver(path, speed, DriverConfig())
     cpr = config.encoder.counts_per_rev
-    rad_per_count = 2.0 * math.pi / cpr
     b_fw = config.firmware_track_width_m
 
     # Settle with the motors holding position.
@@ -109,8 +108,7 @@ def simulate(config: RunConfig, *, progress=None, keep_sim: bool = False) -> Run
     controller.reset()
     n_settle = int(round(SETTLE_S / dt_control))
     for _ in range(n_settle):
-        u = controller(zero, encoders.counts(sim.wheel_angles()) * rad_per_count)
-        sim.control_step(u)
+        sim.control_step(controller(zero, encoders.angle_list(sim.wheel_angles_view)))
     x0, y0, yaw0 = sim.pose()
     c0, s0 = math.cos(yaw0), math.sin(yaw0)
     clock0 = sim.sensor_time  # the time the sensors describe (one physics step back)

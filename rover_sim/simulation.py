@@ -199,18 +199,14 @@ class Simulation:
     # --- snapshots: the logging path of the control loop ------------------------------------
     @property
     def snapshot_size(self) -> int:
-        """Length of one :meth:`snapshot` row (MuJoCo's ``nsensordata``)."""
+        """Length of one snapshot row (MuJoCo's ``nsensordata``)."""
         return int(self.model.nsensordata)
-
-    def snapshot(self, out: np.ndarray) -> None:
-        """Copy every sensor reading into ``out`` (snapshot_size,); :meth:`decode` turns a
-        stack of rows into named read-outs after the run."""
-        np.copyto(out, self.data.sensordata)
 
     @property
     def snapshot_view(self) -> np.ndarray:
         """(snapshot_size,) live read-only view of every sensor reading: ``rows[k] = view``
-        copies one snapshot with a single C call (the control loop's way)."""
+        copies one snapshot with a single C call; :meth:`decode` turns a stack of rows into
+        named read-outs after the run."""
         view = self.data.sensordata.view()
         view.flags.writeable = False
         return view

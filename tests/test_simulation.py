@@ -169,8 +169,8 @@ def driven_sim():
 
 def test_decoded_snapshot_equals_the_single_sample_read_outs(driven_sim):
     sim = driven_sim
-    row = np.empty(sim.snapshot_size)
-    sim.snapshot(row)
+    row = sim.snapshot_view.copy()
+    assert row.shape == (sim.snapshot_size,)
     out = sim.decode(row[None, :])
     x, y, yaw = sim.pose()
     np.testing.assert_array_equal(out["pos"][0, :2], [x, y])
@@ -246,3 +246,17 @@ def test_logged_angles_are_the_hinges_as_integrated_by_mujoco(quiet_gyro_winding
         before = d.qpos[joint.qposadr[0]] - m.opt.timestep * d.qvel[joint.dofadr[0]]
         assert r.truth[f"angle_{w}"][-1] == pytest.approx(before, abs=1e-9)
     assert abs(r.truth["angle_lf"][-1]) > 50.0  # the wheels turned many times
+
+
+def test_controllers_nominal_plant_stays_near_the_model():
+    """``controllers`` cannot read the MJCF, so WheelPlant's stand-alone defaults are a second
+    copy of the drive train; the runner designs on the model's. Keep the copy within 25 %."""
+    from dataclasses import fields
+
+    from controllers.plant import WheelPlant
+    from rover_sim.simulation import SCENE_XML, wheel_plant
+
+    model_plant = wheel_plant(mujoco.MjModel.from_xml_path(str(SCENE_XML)))
+    for f in fields(WheelPlant):
+        nominal, modelled = getattr(WheelPlant(), f.name), getattr(model_plant, f.name)
+        assert nominal == pytest.approx(modelled, rel=0.25), f.name
