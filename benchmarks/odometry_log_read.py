@@ -16,7 +16,7 @@ file), then measures, each in a fresh Python process:
 - ``rover-sim odometry LOG --rule er2`` and ``--calibrate-track-width`` end to end (process start
   and imports included), wall time and peak RSS.
 
-Targets (issue 13, item 10): at least 50 MB/s, memory a small multiple of the file.
+Targets: at least 50 MB/s, memory a small multiple of the file.
 """
 
 from __future__ import annotations

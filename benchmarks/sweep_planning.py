@@ -1,5 +1,5 @@
 """Planning a sweep: grid points per second, before (one ``RunConfig.with_overrides`` per point,
-the planner before issue 13) and now (``experiments.sweep.make_plan``), and its memory per run.
+the earlier planner) and now (``experiments.sweep.make_plan``), and its memory per run.
 
     python benchmarks/sweep_planning.py [--sizes 1000,10000,100000] [--before-max 10000]
 
@@ -39,7 +39,7 @@ def spec_text(points: int) -> str:
 
 
 def plan_before(spec) -> int:
-    """The planner before issue 13 (kept here to measure against): per point, with_overrides,
+    """The earlier planner (kept here to measure against): per point, with_overrides,
     to_dict three times and physical_key."""
     base, runs, ids, calibrations, cal_of_setting = RunConfig(), [], {}, {}, {}
     for params in spec.points():

@@ -29,15 +29,16 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 DESCRIPTION = """\
-MuJoCo testbed for over-constrained skid-steer rovers, after Ojeda & Borenstein,
+MuJoCo testbed for over-constrained rovers, after Ojeda & Borenstein,
 "Methods for the Reduction of Odometry Errors in Over-constrained Mobile Robots".
-A beltless Pioneer AT (four independently driven wheels) drives over a simulated
-sand track; quantized encoders and a fibre-optic gyro feed the paper's odometry
-rules (Baseline, Fewest Pulses, Expert Rules #1 and #2).
+A beltless Pioneer AT (four independently driven wheels; --robot rocker-bogie for a
+six-wheeled FIDO-class rover) drives over a terramechanics sand track; quantized
+encoders and a fibre-optic gyro feed the paper's odometry rules (Baseline, Fewest
+Pulses, Expert Rules #1 and #2).
 
 Units: SI inside (m, s, rad); speeds on the command line in mm/s as in the paper.
 
-Start with `rover-sim reproduce` (the paper, ~40 s on 2 cores), then
+Start with `rover-sim reproduce` (the paper, under a minute on 2 cores), then
 `rover-sim run --help`, `rover-sim odometry --help`, `rover-sim sweep --help`.
 """
 

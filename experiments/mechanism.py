@@ -1,5 +1,5 @@
 """How a run's odometry errors arise: the wheels' true slip per sampling interval and what the
-rules make of it (issue: "show the mechanism, not just the end points").
+rules make of it (the mechanism, not just the end points).
 
 Everything here is computed from a run's ``log``, ``truth`` and ``info`` (``rover_sim.runner``),
 never from the simulator's internals, so it applies to any recorded run.
@@ -26,7 +26,7 @@ from odometry import Rule, apply_rule
 _B_FREE = {Rule.BASELINE, Rule.FEWEST, Rule.ER1}
 #: A side that moves less than this in an interval has no meaningful slip ratio (m).
 MIN_TRAVEL_M = 5e-4
-#: "One wheel of a side slips while the other rolls nearly true" (issue 12's thresholds).
+#: "One wheel of a side slips while the other rolls nearly true" (thresholds: > 10 % and < 2 % slip).
 SLIPPING, TRACKING = 0.10, 0.02
 
 

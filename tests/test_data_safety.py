@@ -1,7 +1,7 @@
 """Nothing a user owns is lost: ``--force`` replaces only what rover-sim wrote (its manifest, a
 Rerun recording's header), an output that cannot be replaced is refused before the work, the
 final rename leaves nothing behind when it fails, and a killed reproduction resumes from its
-visible ``DIR.partial/`` (issue 13, items 1 to 3)."""
+visible ``DIR.partial/``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The package without its source tree (issue 13, items 16 and 17).
+"""The package without its source tree: the wheel, and Ray workers that have only it.
 
 A wheel holds the MJCF models (as ``rover_sim/models/``), the paper's tables and the compiled soil
 plugin; installed into a fresh venv outside the tree it runs ``rover-sim run``, ``odometry``,

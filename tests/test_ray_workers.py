@@ -1,4 +1,4 @@
-"""Ray workers and the package (issue 13, item 17): a job's runtime_env reaches ``ray.init`` with
+"""Ray workers and the package: a job's runtime_env reaches ``ray.init`` with
 the workers' thread limits, and a worker that cannot import the code fails the sweep in one line
 that says what is missing and how to install it. (A sweep on workers that have only the installed
 wheel is tests/test_install.py's.)"""
