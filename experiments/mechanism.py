@@ -26,7 +26,7 @@ from odometry import Rule, apply_rule
 _B_FREE = {Rule.BASELINE, Rule.FEWEST, Rule.ER1}
 #: A side that moves less than this in an interval has no meaningful slip ratio (m).
 MIN_TRAVEL_M = 5e-4
-#: "One wheel of a side slips while the other rolls nearly true" (thresholds: > 10 % and < 2 % slip).
+#: "One wheel of a side slips while the other rolls nearly true": > 10 % and < 2 % slip.
 SLIPPING, TRACKING = 0.10, 0.02
 
 

@@ -37,7 +37,7 @@ SPECS = {
 
 
 def reference_plan(spec: sweep.SweepSpec) -> tuple[list[tuple], dict]:
-    """The plan by its definition (the earlier planner, one with_overrides a point): every point's with_overrides,
+    """The plan by its definition (the earlier planner): every point's with_overrides,
     the first run of each physical setting (seeds reset) standing for its calibration."""
     base, runs, calibrations, cal_of_key = RunConfig(), [], {}, {}
     for params in spec.points():
