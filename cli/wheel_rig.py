@@ -21,6 +21,8 @@ Examples:
   rover-sim wheel-rig --soil lete-sand --load-n 80 --slip 0,0.1,0.2,0.3,0.5 --out rig/lete
   rover-sim wheel-rig --soil track --load-n 64 --slip 0.1 --passes 2 --json
   rover-sim wheel-rig --soil lll-dry-sand --load-n 64 --slip 0.1 --slip-angle-deg 10 --json
+  rover-sim wheel-rig --soil lll-dry-sand --load-n 64 --slip=-0.2,0,0.2 --out rig/towed
+                                   (a list starting with a negative slip needs --slip=)
 """
 
 from __future__ import annotations
