@@ -222,7 +222,7 @@ def serve_web(rrd: Path, address: WebAddress | None = None) -> int:
         if stop.signum is None and _wait_until_listening(stop, address):
             print(f"serving {rrd} on {address.bind} (Ctrl-C ends); open in a browser:")
             print(address.url, flush=True)
-            stop.proc.wait()
+            _wait_for_exit_or_signal(stop)
         if stop.signum is not None:
             with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
                 print(f"stopped ({signal.Signals(stop.signum).name}): the web viewer has ended")
@@ -247,6 +247,18 @@ class _Stop:
         self.signum = signum
         if self.proc is not None:
             self.proc.terminate()
+
+
+def _wait_for_exit_or_signal(stop: _Stop) -> None:
+    """Until the viewer exits or a stop signal comes; the caller then ends the viewer (``_end``:
+    SIGTERM, and SIGKILL if it does not go), so a viewer that ignores the terminate of the signal
+    handler cannot keep rover-sim waiting."""
+    while stop.signum is None:
+        try:
+            stop.proc.wait(0.2)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 def _wait_until_listening(stop: _Stop, address: WebAddress) -> bool:

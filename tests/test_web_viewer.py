@@ -116,10 +116,10 @@ def wait_for(condition, timeout: float, what: str) -> None:
 class Viewer:
     """`rover-sim view DIR --web ARGS` in a subprocess; ``url`` is the address it printed."""
 
-    def __init__(self, run_dir: Path, *args: str) -> None:
+    def __init__(self, run_dir: Path, *args: str, env: dict | None = None) -> None:
         self.proc = subprocess.Popen([sys.executable, "-m", "cli", "view", str(run_dir), "--web",
                                       *args], cwd=ROOT, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True)
+                                     stderr=subprocess.PIPE, text=True, env=env)
         self.lines: queue.Queue[str | None] = queue.Queue()
         self.stdout: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -210,6 +210,37 @@ def test_a_stop_signal_ends_the_viewer_and_frees_its_ports(run_dir, sig):
         assert port_free(port) and port_free(grpc_port)
     with Viewer(run_dir, *ports) as again:  # the second `view --web` of the issue starts
         assert again.url == expected_url(port, grpc_port)
+
+
+# A viewer that ignores SIGTERM: listens on the ports it is given, as rerun does, and sleeps.
+STUBBORN_VIEWER = """#!{python}
+import signal, socket, sys, time
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+args = sys.argv[1:]
+socks = []
+for option in ("--web-viewer-port", "--port"):
+    s = socket.socket()
+    s.bind((args[args.index("--bind") + 1], int(args[args.index(option) + 1])))
+    s.listen()
+    socks.append(s)
+while True:
+    time.sleep(1)
+"""
+
+
+@needs_proc
+def test_a_viewer_that_ignores_sigterm_is_killed_and_rover_sim_ends(run_dir, tmp_path):
+    """rover-sim terminates the viewer on a stop signal; one that does not go is killed."""
+    stubborn = tmp_path / "rerun"
+    stubborn.write_text(STUBBORN_VIEWER.format(python=sys.executable))
+    stubborn.chmod(0o755)
+    port, grpc_port = free_ports()
+    env = {**os.environ, "RERUN_CLI_PATH": str(stubborn)}
+    with Viewer(run_dir, "--port", str(port), "--grpc-port", str(grpc_port), env=env) as viewer:
+        (child,) = viewer.children()
+        assert viewer.stop(signal.SIGTERM) == 0
+        assert not alive(child)
+        assert port_free(port) and port_free(grpc_port)
 
 
 @needs_proc
