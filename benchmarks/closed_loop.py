@@ -66,17 +66,24 @@ class StateRecorder:
         mujoco.mj_step = self._original
 
 
+def restore(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
+            wheels: np.ndarray) -> None:
+    """Put a recorded state back: MuJoCo's integration state, and the soil's per-wheel states
+    where the model has the soil."""
+    mujoco.mj_setState(model, data, state, STATE)
+    if model.npluginstate:
+        data.plugin_state[:len(wheels)] = wheels
+
+
 def bare_steps_per_second(model_xml: Path, states: list[np.ndarray], nsteps: list[int]) -> float:
     """Bare stepping of ``model.xml`` from the recorded states: ``mj_step(nstep)`` per period as
     the simulator calls it; only the stepping is timed (restoring a state is not)."""
     model, data = load_model(model_xml)
     steps = 0
-    wheel_states = len(states[0][1])
     elapsed = 0.0
     clock = time.perf_counter
     for (state, wheels), n in zip(states, nsteps, strict=True):
-        mujoco.mj_setState(model, data, state, STATE)
-        data.plugin_state[:wheel_states] = wheels
+        restore(model, data, state, wheels)
         t0 = clock()
         mujoco.mj_step(model, data, n)
         elapsed += clock() - t0

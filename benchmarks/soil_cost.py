@@ -25,7 +25,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from closed_loop import STATE, StateRecorder
+from closed_loop import StateRecorder, restore
 
 from rover_sim import load_model
 from rover_sim.config import RunConfig
@@ -41,18 +41,12 @@ def without_soil(model_xml: Path) -> mujoco.MjModel:
     return spec.compile()
 
 
-def _restore(model, data, state, wheels) -> None:
-    mujoco.mj_setState(model, data, state, STATE)
-    if model.npluginstate:
-        data.plugin_state[:len(wheels)] = wheels
-
-
 def soil_parts_s(model: mujoco.MjModel, states: list) -> float:
     """Seconds over ``states`` of the parts of a step where the soil runs: the velocity stage
     with its sensors, and the integration with the plugins' advance."""
     data, clock, elapsed = mujoco.MjData(model), time.perf_counter, 0.0
     for state, wheels in states:
-        _restore(model, data, state, wheels)
+        restore(model, data, state, wheels)
         mujoco.mj_fwdPosition(model, data)
         mujoco.mj_sensorPos(model, data)
         t0 = clock()
@@ -73,7 +67,7 @@ def step_s(model: mujoco.MjModel, states: list) -> float:
     """Seconds over ``states`` of one whole ``mj_step`` from each."""
     data, clock, elapsed = mujoco.MjData(model), time.perf_counter, 0.0
     for state, wheels in states:
-        _restore(model, data, state, wheels)
+        restore(model, data, state, wheels)
         t0 = clock()
         mujoco.mj_step(model, data)
         elapsed += clock() - t0
@@ -106,6 +100,7 @@ def main() -> None:
           f"{1e6 * min(steps):.2f} us (best), the soil {1e6 * np.median(shares) * min(steps):.2f}"
           f" us of it; the soil's share {100 * np.median(shares):.1f} % (passes "
           f"{100 * shares.min():.1f}-{100 * shares.max():.1f} %; target <= 10 %)")
+
 
 if __name__ == "__main__":
     main()
