@@ -11,7 +11,9 @@ What is read:
 
 Times are the messages' header stamps (integer ns). The log spans the time both topics cover,
 from ``t0`` = the later of their first stamps, sampled every ``1 / sample_rate_hz`` s
-(``t = k / sample_rate_hz`` s from ``t0``):
+(``t = k / sample_rate_hz`` s from ``t0``), and ends with a shorter last interval at the
+end of that span where it ends between two sampling times (as a simulated run's log ends where
+the run stopped):
 
 - each joint's position is interpolated linearly between its messages at the sampling times and
   turned into counts as the simulator's encoders do (``rover_sim.sensors.Encoders``, phase 0):
@@ -252,7 +254,10 @@ def resample(joints: Mapping[str, tuple[np.ndarray, np.ndarray]],
                        f"overlap for less than one sampling period ({period_ns * 1e-9:g} s)")
     k = np.arange(n)
     times = start + np.round(k * period_ns).astype(np.int64)
-    columns: dict[str, np.ndarray] = {"t": k / spec.sample_rate_hz}
+    t = k / spec.sample_rate_hz
+    if end > times[-1]:  # the span's end, between two sampling times: a shorter last interval
+        times, t = np.append(times, end), np.append(t, (end - start) / 1e9)
+    columns: dict[str, np.ndarray] = {"t": t}
     for name, joint in spec.wheels.items():
         stamps, position = joints[joint]
         bad = ~np.isfinite(position)

@@ -135,6 +135,20 @@ def test_resampling_interpolates_positions_and_averages_the_gyro(tmp_path):
     np.testing.assert_allclose(log.rate(), 2.0, rtol=1e-12)
 
 
+def test_a_span_that_ends_between_sampling_times_ends_with_a_shorter_interval(tmp_path):
+    """As a simulated run's log ends where the run stopped: the last row at the span's end."""
+    cpr = 1000
+    stamps = EPOCH_NS + np.arange(0, 211) * 5_000_000  # 200 Hz to 1.05 s
+    counts = 100.0 * (stamps - EPOCH_NS) * 1e-9 + 0.25  # 100 counts/s
+    positions = {j: counts * 2 * math.pi / cpr for j in JOINTS.values()}
+    path = write_bag(tmp_path / "bag", joint_t=stamps, positions=positions, imu_t=stamps,
+                     rates=np.full(211, 0.5))
+    log = read_bag(path, spec(cpr))
+    np.testing.assert_array_equal(log.t, [*(np.arange(53) / 50.0), 1.05])
+    assert log.left[-1].tolist() == [105, 105] and log.left[-2].tolist() == [104, 104]
+    np.testing.assert_allclose(log.rate()[1:], 0.5, rtol=1e-12)  # over 10 ms as over 20
+
+
 def test_mean_rates_are_the_time_weighted_means_of_the_held_rates():
     ms = 1_000_000
     stamps = np.array([0, 10, 20, 30, 40]) * ms
