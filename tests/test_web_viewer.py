@@ -40,7 +40,7 @@ from rover_sim.runner import simulate  # noqa: E402
 LINUX = sys.platform.startswith("linux")
 needs_proc = pytest.mark.skipif(not LINUX, reason="reads listening sockets and children in /proc")
 START_TIMEOUT_S = 90.0  # the viewer prints its address within this (the recording is prebuilt)
-STOP_TIMEOUT_S = 15.0
+STOP_TIMEOUT_S = 45.0  # a stop takes ~1 s; 15 s ran out once at load 6 on 2 cores (2026-12-20)
 PAGE_TIMEOUT_S = 240.0  # chromium compiles the 40 MB viewer and streams the recording, on 2 cores
 WINDOW = (1440, 900)  # a laptop's screen
 # The legend of a plot in the real page (rerun 0.41, 1 px per point): 23 px per series, and the
