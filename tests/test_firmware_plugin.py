@@ -1,8 +1,8 @@
 """The compiled wheel firmware (rover_sim/firmware, issue 19 item 3) against the numpy one.
 
 - The compiled laws equal controllers/' PID, CCC (four wheels and three a side) and P2OS servo
-  on inputs recorded from the numpy ones driving the robot (to 1e-9; they are built to agree
-  bit for bit).
+  bit for bit on inputs recorded from the numpy ones driving the robot, and the side CCC on
+  inputs whose side sums depend on the order of their terms.
 - The plugin's encoders are rover_sim.sensors' quantisation of the wheel angles.
 - A run with ``firmware = "compiled"`` gives the numpy run's log, truth and series exactly.
 - A saved model.xml with the firmware loads with plain MuJoCo and drives its wheels alone.
@@ -26,10 +26,12 @@ import mujoco
 import numpy as np
 import pytest
 
+from controllers import WheelPlant
+from controllers.side_ccc import SideCoupledController
 from rover_sim.config import RunConfig
 from rover_sim.episode import Episode
 from rover_sim.firmware import FirmwareMode, register
-from rover_sim.firmware.attach import INSTANCE, Firmware
+from rover_sim.firmware.attach import INSTANCE, Firmware, attach_firmware
 from rover_sim.model import wheel_plant
 from rover_sim.runner import design_gains, simulate, wheel_controller
 
@@ -100,7 +102,70 @@ def test_the_compiled_laws_equal_the_numpy_controllers_on_recorded_inputs(case):
     if controller == "p2os":
         assert (expected[:, 0] == 0.0).sum() > 10  # stalled: the motor relaxed a while
     got = compiled_outputs(episode, calls)
-    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-9)
+    np.testing.assert_array_equal(got, expected)
+
+
+def _bare_firmware(law: str, n: int, gains, plant: WheelPlant, cpr: int, dt: float):
+    """A model of n free hinged wheels with motors, jointpos sensors and the firmware plugin:
+    the compiled law without a robot (no soil, no episode)."""
+    spec = mujoco.MjSpec()
+    names = [f"w{i}" for i in range(n)]
+    for i, name in enumerate(names):
+        body = spec.worldbody.add_body(name=name, pos=[0.0, float(i), 0.0])
+        body.add_geom(size=[0.1, 0.0, 0.0])
+        body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0])
+        spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        spec.add_sensor(type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                        objname=name)
+    attach_firmware(spec, law, gains, plant, motors=names, phases=[0.0] * n,
+                    counts_per_rev=cpr, dt=dt, servo_steps=1, control_steps=1)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    return data, Firmware(model, data)
+
+
+def test_the_compiled_side_ccc_is_bit_identical_where_the_order_of_a_sides_sum_matters():
+    """Three wheels a side creeping a few encoder counts each near zero, as in the settle: the
+    side means of the increments are sums whose last bit depends on their order (numpy adds in
+    order, (d0 + d1) + d2). The compiled firmware once added d0 + (d1 + d2) and so differed
+    from the numpy one on the rocker-bogie's seed-1 winding CCC calibration run (3 of its 6691
+    servo cycles, all in the settle: S 0.02057/0.02049 numpy, 0.02042/0.02077 compiled). The
+    compiled law must give the numpy controller's outputs bit for bit, held and saturated."""
+    n, cpr, dt = 6, 9963, 0.01
+    plant = WheelPlant()
+    gains = design_gains(RunConfig(controller="ccc", robot="rocker-bogie"), plant)
+    data, firmware = _bare_firmware("ccc", n, gains, plant, cpr, dt)
+    numpy_law = SideCoupledController(dt, gains=gains, plant=plant, n_wheels=n)
+    lib = register()
+    lib.rover_firmware_cycle.argtypes = [ctypes.c_void_p, ctypes.c_int,
+                                         ctypes.POINTER(ctypes.c_double)]
+    state = np.zeros(firmware.layout["total"])
+    pointer = state.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+    at, rad = firmware.layout, 2.0 * np.pi / cpr
+    rng = np.random.default_rng(7)
+    got, expected, order_matters = [], [], 0
+    for start in range(60):  # 60 starts of 50 servo cycles, both laws from a fresh state
+        state[:] = 0.0
+        numpy_law.reset()
+        counts = rng.integers(-20, 21, n).astype(float)
+        prev = counts * rad
+        for k in range(50):
+            burst = 30.0 * np.sign(np.sin(start)) if start % 3 == 0 and 10 <= k < 20 else 0.0
+            cmd = np.repeat(rng.uniform(-1.0, 1.0, 2) + burst, n // 2)  # rad/s: a side alike
+            counts += rng.integers(-8, 9, n) + np.floor(cmd * dt / rad)  # each wheel its own
+            angles = counts * rad
+            d, prev = angles - prev, angles
+            for s in (d[:3], d[3:]):
+                order_matters += (s[0] + s[1]) + s[2] != s[0] + (s[1] + s[2])
+            state[at["command"]:at["command"] + n] = cmd
+            state[at["sample"]:at["sample"] + n] = angles
+            assert lib.rover_firmware_cycle(data._address, firmware.instance, pointer) == 0
+            got.append(state[at["duty"]:at["duty"] + n].copy())
+            expected.append(numpy_law(cmd, angles))
+    got, expected = np.array(got), np.array(expected)
+    assert order_matters > 200  # the inputs exercise the order of the sums
+    assert 0.02 < (np.abs(expected) == 1.0).any(axis=1).mean() < 0.5  # and the anti-windup
+    np.testing.assert_array_equal(got, expected)
 
 
 def test_the_plugin_quantizes_the_wheel_angles_as_the_encoders_do():

@@ -5,7 +5,7 @@
 //   pid       controllers/pid.py, PIDController._call_scalar (no derivative filter);
 //   ccc, n=4  controllers/ccc.py, CCCController._call_scalar (the paper's three loops);
 //   ccc, n>4  controllers/side_ccc.py, SideCoupledController.__call__ (numpy's order kept:
-//             a row mean of three is a0 + (a1 + a2), numpy's reduction);
+//             a row mean of three is ((0.0 + a0) + a1) + a2, then / 3, numpy's reduction);
 //   p2os      controllers/p2os.py, P2OSController.__call__.
 //
 // Inputs: state[command] (rad/s) and state[sample] (the encoder angles, count 2 pi / CPR, rad);
@@ -25,12 +25,14 @@ static double max3(double a, double b, double c) {  // Python's max(a, b, c)
   return m;
 }
 
-// numpy's mean of a row of k values: add.reduce takes the first value, then adds the sum of
-// the rest (its pairwise sum, sequential below 8 values, from -0.0), then divides by k
+// numpy's mean of a row of k <= 4 values (numpy 2: add.reduce fills the result with its
+// identity 0.0 and adds the values in order, its pairwise sum being sequential below 8 values),
+// then divides by k. Not a0 + (a1 + a2), which differs in the last bit where the terms' sizes
+// differ (a few encoder counts apart near zero, in the settle: tests/test_firmware_plugin.py).
 static double np_mean(const double* a, int k) {
-  double rest = -0.0;
-  for (int i = 1; i < k; i++) rest += a[i];
-  return (a[0] + rest) / k;
+  double sum = 0.0;
+  for (int i = 0; i < k; i++) sum += a[i];
+  return sum / k;
 }
 
 // pid.py _scalar_wheel_terms: v (u without the integral term), e, and the increments d
