@@ -71,15 +71,17 @@ PACKAGE_DATA = {
     "experiments": ["paper/*.csv", "paper/README.md", "specs/*.toml"],
 }
 
+#: What both plugins include: reading a plugin's configuration (numbers, ranges, word lists).
+SHARED_HEADERS = ["rover_sim/plugin_config.h"]
 #: The soil plugin: soil.c (the MuJoCo plugin) and wheel.c (one wheel's terramechanics), with the
 #: headers they share (MANIFEST.in puts all of them in the sdist).
 PLUGIN_SOURCES = ["rover_sim/soil/soil.c", "rover_sim/soil/wheel.c"]
-PLUGIN_HEADERS = ["rover_sim/soil/soil.h", "rover_sim/soil/soil_math.h"]
+PLUGIN_HEADERS = ["rover_sim/soil/soil.h", "rover_sim/soil/soil_math.h", *SHARED_HEADERS]
 #: The wheel firmware plugin (rover_sim/firmware): the servo laws of controllers/ in C, built
 #: without fused multiply-adds so that its arithmetic is numpy's operation for operation.
 FIRMWARE_SOURCES = ["rover_sim/firmware/firmware.c", "rover_sim/firmware/laws.c",
                     "rover_sim/firmware/p2os.c"]
-FIRMWARE_HEADERS = ["rover_sim/firmware/firmware.h"]
+FIRMWARE_HEADERS = ["rover_sim/firmware/firmware.h", *SHARED_HEADERS]
 C_FLAGS = ["-O2", "-std=c11", "-Wall", "-Wextra", "-fno-math-errno"]
 
 if sys.platform != "linux":

@@ -96,7 +96,8 @@ def test_the_wheel_holds_the_models_the_papers_tables_and_the_plugin(dist):
 def test_the_sdist_carries_the_sources_and_no_built_plugin(dist):
     names = {n.split("/", 1)[-1] for n in tarfile.open(dist["sdist"]).getnames()}
     assert {"models/pioneer_at/scene.xml", "models/wheel_rig/scene.xml", "models/__init__.py",
-            "experiments/paper/table1.csv", "rover_sim/soil/soil.c", "MANIFEST.in"} <= names
+            "experiments/paper/table1.csv", "rover_sim/soil/soil.c", "MANIFEST.in",
+            "rover_sim/plugin_config.h", "rover_sim/firmware/laws.c"} <= names
     assert not [n for n in names if n.endswith(".so")]
 
 

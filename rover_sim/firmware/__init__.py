@@ -6,10 +6,11 @@
   period into an array the host lends it; ``laws.c`` and ``p2os.c``: one servo cycle of
   ``controllers/``' PID, CCC (four wheels and n a side) and the Pioneer's P2OS servo, in their
   arithmetic; ``firmware.h``: the configuration and the state layout (which the host reads
-  from the plugin, ``rover_firmware_instance``). Built by ``pip install`` into
-  ``librover_firmware.so`` beside this file and registered by ``import mujoco`` through the
-  ``mujoco.plugins`` entry point (:func:`register`), so a saved ``model.xml`` loads and runs
-  alone.
+  from the plugin, ``rover_firmware_instance``); ``rover_sim/plugin_config.h``, shared with
+  the soil plugin: reading a configuration's numbers, ranges and word lists. Built by
+  ``pip install`` into ``librover_firmware.so`` beside this file and registered by ``import
+  mujoco`` through the ``mujoco.plugins`` entry point (:func:`register`), so a saved
+  ``model.xml`` loads and runs alone.
 - :mod:`rover_sim.firmware.attach`: adding the plugin to an ``MjSpec`` for a run's controller,
   and :class:`~rover_sim.firmware.attach.Firmware`, the host's view of it (the command, the
   record, the stall counts).

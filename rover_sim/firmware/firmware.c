@@ -34,6 +34,7 @@
 #include <mujoco/mjplugin.h>
 #include <mujoco/mujoco.h>
 
+#include "../plugin_config.h"
 #include "firmware.h"
 
 static const char* LAW_NAMES[NLAW] = {"pid", "ccc", "p2os"};
@@ -66,53 +67,21 @@ static const char* ATTRIBUTES[NNUMBER + 3] = {"law", "wheels", "phases"};
 
 //---------------------------------- configuration ------------------------------------------------
 
-// a whole word (blanks around it allowed) as a finite decimal number, else -1
-static int parse_number(const char* s, double* v) {
-  if (!s) return -1;
-  size_t n = strlen(s);
-  if (n == 0 || strspn(s, " \t\n+-.0123456789eE") != n) return -1;
-  char* end = NULL;
-  *v = strtod(s, &end);
-  if (end == s) return -1;
-  end += strspn(end, " \t\n");
-  return *end == 0 && isfinite(*v) ? 0 : -1;
-}
-
 // the attribute's number in its range (counts: whole numbers), else -1 (a warning unless quiet)
 static int read_number(const mjModel* m, int instance, const Attribute* a, double* v, int quiet) {
   const char* s = mj_getPluginConfig(m, instance, a->name);
   int whole = a < NUMBERS + N_DT;
-  if (!parse_number(s, v) && (a->low_open ? *v > a->low : *v >= a->low) &&
-      (a->high_open ? *v < a->high : *v <= a->high) && (!whole || *v == floor(*v))) {
+  if (!parse_number(s, v) && in_bounds(*v, a->low, a->high, a->low_open, a->high_open) &&
+      (!whole || *v == floor(*v))) {
     return 0;
   }
   if (!quiet) {
     char bounds[64];
-    if (isinf(a->high)) {
-      snprintf(bounds, sizeof(bounds), "%s %g", a->low_open ? ">" : ">=", a->low);
-    } else {
-      snprintf(bounds, sizeof(bounds), "in %c%g, %g%c", a->low_open ? '(' : '[', a->low,
-               a->high, a->high_open ? ')' : ']');
-    }
+    bounds_text(bounds, sizeof(bounds), a->low, a->high, a->low_open, a->high_open);
     mju_warning("rover_sim.firmware: '%s' must be a finite %s %s, got '%.64s'", a->name,
                 whole ? "whole number" : "number", bounds, s ? s : "");
   }
   return -1;
-}
-
-// the space-separated words of a config value, into out[max] (pointers into buf); -1 if more
-static int cfg_words(const mjModel* m, int instance, const char* key, char* buf, int size,
-                     char** out, int max) {
-  const char* s = mj_getPluginConfig(m, instance, key);
-  if (!s || strlen(s) >= (size_t)size) return s ? -1 : 0;
-  strcpy(buf, s);
-  int n = 0;
-  char* rest = NULL;
-  for (char* tok = strtok_r(buf, " \t\n", &rest); tok; tok = strtok_r(NULL, " \t\n", &rest)) {
-    if (n == max) return -1;
-    out[n++] = tok;
-  }
-  return n;
 }
 
 static int read_law(const mjModel* m, int instance, Firmware* f, int quiet) {

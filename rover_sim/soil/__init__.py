@@ -5,7 +5,9 @@
   creation, its callbacks and its state's advance; ``wheel.c``: one wheel's terramechanics;
   ``soil.h``: the named state and sensor slots and the soil parameters with their ranges (the
   C twins of ``attach.WHEEL_STATE_NAMES``, ``attach.SENSOR_COLUMNS`` and ``presets.PARAMETERS``,
-  compared by tests/test_soil.py); ``soil_math.h``: the fast math with its accuracy bounds. Built
+  compared by tests/test_soil.py); ``soil_math.h``: the fast math with its accuracy bounds;
+  ``rover_sim/plugin_config.h``, shared with the firmware plugin: reading a configuration's
+  numbers, ranges and word lists (a value too long for its buffer is refused). Built
   by ``pip install`` into ``librover_soil.so`` beside this file and registered by ``import
   mujoco`` through the ``mujoco.plugins`` entry point (:func:`register`).
 - :mod:`rover_sim.soil.presets`: ``SoilConfig`` and the named soils with their sources.

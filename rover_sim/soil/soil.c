@@ -62,6 +62,7 @@
 #include <mujoco/mjplugin.h>
 #include <mujoco/mujoco.h>
 
+#include "../plugin_config.h"
 #include "soil.h"
 #include "soil_math.h"
 
@@ -87,34 +88,15 @@ static const Range CELL = {"rut_cell_m", "m", CELL_MIN, CELL_MAX, 0, 0};
 
 //---------------------------------- configuration ------------------------------------------------
 
-// a whole word (blanks around it allowed) as a finite decimal number, else -1: no hex, no
-// "nan" or "inf", no trailing characters
-static int parse_number(const char* s, double* v) {
-  if (!s) return -1;
-  size_t n = strlen(s);
-  if (n == 0 || strspn(s, " \t\n+-.0123456789eE") != n) return -1;
-  char* end = NULL;
-  *v = strtod(s, &end);
-  if (end == s) return -1;
-  end += strspn(end, " \t\n");
-  return *end == 0 && isfinite(*v) ? 0 : -1;
-}
-
 // a finite number in range r, else a warning in the words of presets.py (checks.number):
 // "<name> must be a finite number <bounds> <unit>, got '<text>'"
 static int in_range(const Range* r, const char* text, double* v, const char* where) {
-  if (!parse_number(text, v) && (r->low_open ? *v > r->low : *v >= r->low) &&
-      (r->high_open ? *v < r->high : *v <= r->high)) {
+  if (!parse_number(text, v) && in_bounds(*v, r->low, r->high, r->low_open, r->high_open)) {
     return 0;
   }
   char bounds[96];
-  if (isinf(r->high)) {
-    snprintf(bounds, sizeof(bounds), " %s %g", r->low_open ? ">" : ">=", r->low);
-  } else {
-    snprintf(bounds, sizeof(bounds), " in %c%g, %g%c", r->low_open ? '(' : '[', r->low, r->high,
-             r->high_open ? ')' : ']');
-  }
-  mju_warning("rover_sim.soil: %s must be a finite number%s%s%s, got '%.64s'%s", r->name, bounds,
+  bounds_text(bounds, sizeof(bounds), r->low, r->high, r->low_open, r->high_open);
+  mju_warning("rover_sim.soil: %s must be a finite number %s%s%s, got '%.64s'%s", r->name, bounds,
               r->unit[0] ? " " : "", r->unit, text ? text : "", where);
   return -1;
 }
@@ -125,22 +107,6 @@ static int cfg_number(const mjModel* m, int instance, const char* key, double* v
   mju_warning("rover_sim.soil: config '%s' must be a finite number, got '%.64s'", key,
               s ? s : "");
   return -1;
-}
-
-// the space-separated words of a config value, into out[max] (pointers into buf)
-static int cfg_words(const mjModel* m, int instance, const char* key, char* buf, int size,
-                     char** out, int max) {
-  const char* s = mj_getPluginConfig(m, instance, key);
-  if (!s) return 0;
-  strncpy(buf, s, size - 1);
-  buf[size - 1] = 0;
-  int n = 0;
-  char* rest = NULL;  /* strtok_r: no hidden state shared between threads making mjData */
-  for (char* tok = strtok_r(buf, " \t\n", &rest); tok && n < max;
-       tok = strtok_r(NULL, " \t\n", &rest)) {
-    out[n++] = tok;
-  }
-  return n;
 }
 
 // a whole word as an integer in [lo, hi], else -1
