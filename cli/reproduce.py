@@ -126,22 +126,33 @@ def robot_list(text: str) -> list[str]:
     return keys
 
 
-def base_config(items: list[str]) -> tuple[RunConfig, dict]:
-    """The configuration every run starts from: the defaults and ``--set``, which may not touch
-    what the paper's run lists set themselves (``experiments.reproduce.base_config``)."""
+def base_config(items: list[str], set_file: Path | None = None) -> tuple[RunConfig, dict]:
+    """The configuration every run starts from: the defaults, ``--set-file``'s parameters and
+    ``--set``'s (``cli.run.set_items``), which may not touch what the paper's run lists set
+    themselves (``experiments.reproduce.base_config``). A refusal names where its key came
+    from: ``--set KEY: ...`` or ``--set-file FILE: KEY: ...``."""
     from experiments.reproduce import OverrideError
     from experiments.reproduce import base_config as library_base_config
 
-    overrides = parse_set_options(items)
+    every = set_items(set_file, items)
+    from_file = {item.partition("=")[0] for item in every[:len(every) - len(items)]}
+    overrides = parse_set_options(every)
+
+    def given(key: str) -> str:
+        return f"--set-file {set_file}: {key}" if key in from_file else f"--set {key}"
+
     try:
         return library_base_config(overrides), overrides
     except OverrideError as exc:
         if exc.argument:
-            raise ValueError(f"--set {exc.key}: use --{exc.argument}") from None
-        raise ValueError(f"--set {exc.key}: the experiments set it themselves (use --seed for "
+            raise ValueError(f"{given(exc.key)}: use --{exc.argument}") from None
+        raise ValueError(f"{given(exc.key)}: the experiments set it themselves (use --seed for "
                          "another robot, sand and noise)") from None
     except ValueError as exc:
-        raise set_error(exc, overrides) from None
+        error = set_error(exc, {k: v for k, v in overrides.items() if k not in from_file})
+        if error is exc and set_error(exc, overrides) is not exc:  # about a key of the file
+            error = ValueError(f"--set-file {set_file}: {exc}")
+        raise error from None
 
 
 def seed_list(text: str) -> list[int]:
@@ -175,7 +186,7 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs is not None:
         integer(args.jobs, "--jobs", low=1)
     seeds, robots = seed_list(args.seed), robot_list(args.robot)
-    _, overrides = base_config(set_items(args.set_file, args.set))
+    _, overrides = base_config(args.set, args.set_file)
     if args.address and args.executor != "ray":
         raise ValueError("--address is for --executor ray")
     t0 = time.perf_counter()

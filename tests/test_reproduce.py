@@ -204,6 +204,32 @@ def test_bad_input_is_one_line(tmp_path, args, needle):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("name, content, extra, words", [
+    ("p.json", '{"seed": 4}', [],
+     "seed: the experiments set it themselves (use --seed for another robot, sand and noise)"),
+    ("p.toml", 'robot = "rocker-bogie"\n[soil]\nsand_depth_m = 0.03\n', [], "robot: use --robot"),
+    # valid alone, refused with --set's: the file's key is the one the message is about
+    ("p.json", '{"track.length_m": 12}', ["--set", "track.start_margin_m=3"],
+     "length_m must leave room for the 10 m path after start_margin_m"),
+])
+def test_a_set_file_key_reproduce_refuses_is_named_with_the_file(tmp_path, name, content, extra,
+                                                                  words):
+    path = tmp_path / name
+    path.write_text(content)
+    out = _cli("reproduce", "--smoke", "--out", str(tmp_path / "r"), "--set-file", str(path),
+               *extra)
+    assert out.returncode == 2
+    assert out.stderr.splitlines() == [f"rover-sim reproduce: error: --set-file {path}: {words}"]
+    assert not (tmp_path / "r").exists() and not (tmp_path / "r.partial").exists()
+    # a --set key beside the file's is still named as --set
+    (tmp_path / "q.json").write_text('{"sand_depth_m": 0.03}')
+    out = _cli("reproduce", "--smoke", "--out", str(tmp_path / "r"), "--set-file",
+               str(tmp_path / "q.json"), "--set", "seed=4")
+    assert out.returncode == 2 and out.stderr.splitlines() == [
+        "rover-sim reproduce: error: --set seed: the experiments set it themselves (use --seed "
+        "for another robot, sand and noise)"]
+
+
 def test_existing_output_is_refused(smoke):
     before = (smoke / "results.json").read_bytes()
     out = _cli("reproduce", "--smoke", "--out", str(smoke))
