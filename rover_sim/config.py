@@ -230,7 +230,9 @@ class RunConfig:
         steering efficiency (``Robot.steering_efficiency``; skid-steer firmware is calibrated for
         turning, Mandow et al. 2007), or the robot's own figure (the Pioneer's firmware: 0.56 m,
         0.394 / 0.7 rounded).
-      timestep_s: physics step (the MJCF carries none: this is its one home). control_rate_hz:
+      timestep_s: physics step (the MJCF carries none: this is its one home); 5 ms, the largest
+        at which the paper's statistics stay within their seed-to-seed spread at 0.5 ms
+        (benchmarks/convergence.py, models/pioneer_at/README.md). control_rate_hz:
         wheel controller and gyro output rate (must be an integer divisor of the physics rate).
         sample_rate_hz: odometry sampling rate of the log (an integer divisor of the control
         rate). The paper does not print it; its Section 2.1 example of "35 pulses" in an interval
@@ -257,7 +259,7 @@ class RunConfig:
     controller_integral_ratio: float = 0.5
     coupling_ratio: float = 0.5
     firmware_track_width_m: float | None = None
-    timestep_s: float = 0.001
+    timestep_s: float = 0.005
     control_rate_hz: float = 100.0
     sample_rate_hz: float = 50.0
     operator_rate_hz: float = 20.0

@@ -62,11 +62,12 @@ class RigConfig:
         over the same sand, each in the earlier ones' rut. length_m: the length of a pass.
         timestep_s: the longest physics step (shortened for a fast-spinning wheel:
         ``physics_step``). floor_solimp: the floor contact's impedance (MuJoCo's ``solimp``
-        d0, dwidth, width; None = the scene's, MuJoCo's default 0.9 0.95 0.001). Measured on
-        the rig (1 mm of sand, 64 N, 100 mm/s): with the default, a tyre sliding on the floor
-        faster than about 6 mm/s sets the hub bouncing (2.7 mm/s RMS) and its mean traction
-        falls to 0.40-0.57 of its load (friction 0.6); from 0 ("0 0.95 0.001": the impedance
-        rising over the first millimetre) it slides at 0.600 without bouncing.
+        d0, dwidth, width; None = the rig's scene's, the robots' floor: "0 0.95 0.001", the
+        impedance rising from zero over the first millimetre). Measured on the rig (1 mm of
+        sand, 64 N, 100 mm/s): with MuJoCo's default "0.9 0.95 0.001" a tyre sliding on the
+        floor faster than about 6 mm/s sets the hub bouncing (2.7 mm/s RMS) and its mean
+        traction falls to 0.40-0.57 of its load (friction 0.6); from zero it slides at 0.600
+        without bouncing (tests/test_knobs.py).
     """
 
     soil: SoilConfig = field(default_factory=SoilConfig)

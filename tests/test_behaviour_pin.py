@@ -4,9 +4,10 @@ The digests are of ``rover-sim run --path winding --speed 600 --seed 7``. They w
 on the code before a restructuring (which left them unchanged), taken again when the sand
 became the terramechanics soil model at a 1 ms step, and again when the track was calibrated
 (a 2 cm layer, friction angle 33 deg, 1.5 mm roughness), and again when the soil's slip states
-were relaxed with each step's new velocities (semi-implicit Euler); a change that alters the
-physics, the sensors, the driver or the file format must say so by updating them in its own
-commit.
+were relaxed with each step's new velocities (semi-implicit Euler), and again when the floor's
+contact impedance came to start from zero at touch and the step became 5 ms (converged); a
+change that alters the physics, the sensors, the driver or the file format must say so by
+updating them in its own commit.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import subprocess
 import sys
 
 PINNED = {
-    "log.csv": "0a06f5b1cfd205912b51ae33d5aef2cdc92da32e802945d61e128405fcd4edf4",
-    "truth.csv": "d6112245dafb8b15f881edfb361fb51326597197d95f5e37e577753ee121f4da",
+    "log.csv": "0837b6b149ea06406566a7ea83fadfc5f19dcea318ee4c4a22507b1bcb5d9536",
+    "truth.csv": "369a86c62f9f4ec1288fd57bdd5bcce4d531004e839263c88923676fe682293d",
 }
 
 

@@ -4,8 +4,10 @@
 The tolerance is the benchmark's: every statistic's seed mean at the default step lies within the
 seed-to-seed spread at half the step (its range over the seeds, highest less lowest). Measured on
 the winding path at 600 mm/s, seeds 1-3 (the figures of ``models/pioneer_at/README.md``,
-"Convergence in the physics step"): S is 0.0320 at 0.5 ms and 0.0324 at 1 ms against a range of
-0.0018 (0.0310-0.0328); a broken step fails it: at 2.5 ms S is 0.0349, 0.0029 off.
+"Convergence in the physics step"): S is 0.0247 at 2.5 ms and 0.0249 at 5 ms (0.0245 at 0.5 ms,
+whose seeds range over 0.0234-0.0251). A broken step fails it: with MuJoCo's default impedance
+on the floor, whose tyres then chatter, S was 0.0349 at 2.5 ms and 0.0392 at 5 ms against
+0.0320 at 0.5 ms and a range of 0.0018.
 """
 
 from __future__ import annotations

@@ -221,7 +221,8 @@ def test_a_compiled_run_gives_the_numpy_runs_records(case):
                                      robot=robot, seed=2, firmware=mode))
             for mode in FirmwareMode}
     python, compiled = runs[FirmwareMode.PYTHON], runs[FirmwareMode.COMPILED]
-    assert python.info["physics_steps"] == compiled.info["physics_steps"] > 2000
+    assert python.info["physics_steps"] == compiled.info["physics_steps"]
+    assert python.info["physics_steps"] * python.info["timestep_s"] > 4.5  # the whole 5 s run
     assert python.info["status"] == compiled.info["status"]
     for part in ("log", "truth", "series"):
         a, b = getattr(python, part), getattr(compiled, part)
@@ -261,7 +262,9 @@ print(m.nplugin, f.periods(), *d.qvel[dofs])
                          cwd=tmp_path, env={"PYTHONPATH": str(ROOT), "PATH": ""})
     assert out.returncode == 0, out.stderr[-2000:]
     nplugin, periods, *rates = out.stdout.split()
-    assert (int(nplugin), int(periods)) == (2, 300)
+    config = RunConfig()  # 3000 steps of the run's step, a period each control period
+    assert (int(nplugin), int(periods)) == (
+        2, round(3000 * config.timestep_s * config.control_rate_hz))
     np.testing.assert_allclose([float(r) for r in rates], 3.0, rtol=0.05)
 
 

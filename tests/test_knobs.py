@@ -149,19 +149,32 @@ def test_static_wheel_loads_split_as_the_lever_law_says(mass, com_x):
 # --- The floor's breakaway (soil.floor_breakaway_ratio, soil.floor_stribeck_speed_m_s) -------
 
 KINETIC = 0.6  # the floor's friction in the MJCF: the tyre's sliding friction on it
-CLEAN_FLOOR = (0.0, 0.95, 0.001)  # a floor contact that slides without bouncing (RigConfig)
+MUJOCO_DEFAULT_SOLIMP = (0.9, 0.95, 0.001)  # a stiff wall at touch: the tyre bounces
 
 
-def floor_traction(ratio: float, v_s: float, slip: float) -> tuple[float, float]:
+def floor_traction(ratio: float, v_s: float, slip: float,
+                   solimp: tuple | None = None) -> tuple[float, float]:
     """(the floor's traction over its load, the tyre's sliding speed on it, m/s) on the rig: a
-    Pioneer wheel under 64 N on 1 mm of sand over the floor, 100 mm/s, the slip imposed."""
+    Pioneer wheel under 64 N on 1 mm of sand over the floor, 100 mm/s, the slip imposed; the
+    floor's impedance the scenes' (from zero at touch) unless ``solimp``."""
     from rover_sim.wheel_rig import RigConfig, run_rig
 
     soil = SoilConfig(sand_depth_m=0.001, floor_breakaway_ratio=ratio,
                       floor_stribeck_speed_m_s=v_s)
-    out = run_rig(RigConfig(soil=soil, slip=slip, length_m=0.5, floor_solimp=CLEAN_FLOOR))
+    out = run_rig(RigConfig(soil=soil, slip=slip, length_m=0.5, floor_solimp=solimp))
     assert out["floor_load_n"] == pytest.approx(64.0, rel=0.02)  # the floor carries the wheel
     return out["floor_traction_n"] / out["floor_load_n"], out["floor_sliding_m_s"]
+
+
+def test_a_tyre_slides_on_the_floor_at_its_friction_only_where_the_contact_starts_soft():
+    """Coulomb's law on the floor, mu = 0.6: with the scenes' impedance rising from zero at
+    touch the sliding tyre's traction is 0.600 of its load; MuJoCo's default impedance (0.9 at
+    touch) sets the hub bouncing and the mean traction falls short (0.40-0.57 measured), the
+    chatter that kept a 2.5-5 ms step from converging (models/pioneer_at/README.md)."""
+    soft, _ = floor_traction(1.0, 0.01, 0.2)
+    stiff, sliding = floor_traction(1.0, 0.01, 0.2, solimp=MUJOCO_DEFAULT_SOLIMP)
+    assert soft == pytest.approx(KINETIC, abs=0.003)
+    assert sliding > 0.006 and stiff < KINETIC - 0.02
 
 
 @pytest.mark.parametrize("v_s", [0.02, 0.005])
@@ -186,14 +199,15 @@ def test_the_floor_breakaway_follows_the_exponential_stribeck_law(v_s):
 def test_a_tyre_on_the_floor_breaks_loose_at_its_static_grip(ratio):
     """The static peak: a torque rising at 3 N m/s turns a wheel held on the floor (64 N, 1 mm
     of sand) once the floor's traction passes mu_s N (v_s 0.1 m/s, above the soft contact's
-    creep of ~10 mm/s; the ramp's overshoot while the rim reaches 20 mm/s is ~0.02)."""
+    creep of ~10 mm/s; measured 0.615 / 0.778 / 0.884 at mu_s 0.6 / 0.78 / 0.9: the ramp's
+    overshoot while the rim reaches 20 mm/s against the Stribeck decay as it creeps)."""
     from rover_sim.wheel_rig import RigConfig, run_breakaway
 
     soil = SoilConfig(sand_depth_m=0.001, floor_breakaway_ratio=ratio,
                       floor_stribeck_speed_m_s=0.1)
     out = run_breakaway(RigConfig(soil=soil))
     assert out["floor_load_n"] == pytest.approx(64.0, rel=0.02)
-    assert out["grip"] == pytest.approx(ratio * KINETIC + 0.02, abs=0.015)
+    assert out["grip"] == pytest.approx(ratio * KINETIC, abs=0.02)
 
 
 def test_without_a_breakaway_the_floor_is_coulomb_and_the_model_unchanged():

@@ -224,8 +224,11 @@ def test_steering_servos_turn_every_wheel_to_90_degrees_and_back_in_their_time()
             peak = max(peak, float(np.abs(data.sensordata[sensors]).max()))
         np.testing.assert_allclose(data.sensordata[sensors], target, atol=STEER_TOL_RAD)
         assert peak < limit
-        # the hub frame turns with the steering: its x axis is the rolling direction
-        heading = [data.site(f"hub_{w}").xmat.reshape(3, 3)[:2, 0] for w in WHEELS]
+        # the hub frame turns with the steering: its x axis, in the chassis' frame (which the
+        # scrubbing tyres yaw by a degree or two on the floor), is the rolling direction
+        chassis = data.body("chassis").xmat.reshape(3, 3)
+        heading = [(chassis.T @ data.site(f"hub_{w}").xmat.reshape(3, 3)[:, 0])[:2]
+                   for w in WHEELS]
         np.testing.assert_allclose(heading, [[math.cos(target), math.sin(target)]] * 6,
                                    atol=0.02)
     assert not data.warning.number.any()

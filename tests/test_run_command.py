@@ -171,7 +171,8 @@ def test_existing_recording_is_not_replaced_without_force(tmp_path):
 def test_diverged_physics_is_one_line_and_leaves_no_mujoco_log(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "cli", "run", *FAST, "--out", str(tmp_path / "r"),
-         "--quiet", "--set", "damping_pa_s_m=1e9"],  # a soil damping no step integrates
+         "--quiet", "--set", "damping_pa_s_m=1e9",  # a soil damping a 1 ms step cannot
+         "--set", "timestep_s=0.001"],  # integrate (at 5 ms the robot is stopped, 'lost')
         capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()

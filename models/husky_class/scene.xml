@@ -31,9 +31,14 @@
     </default>
     <default class="floor">
       <!-- The rigid floor under the sand (its height is the soil's sand_depth_m): the chassis
-           and the tyres (conaffinity 1 and 2) touch it; a tyre on a sand-dusted floor, 0.6. -->
-      <geom type="plane" priority="1" condim="3" friction="0.6 0.005 0.0001" contype="0"
-            conaffinity="3" material="floor"/>
+           and the tyres (conaffinity 1 and 2) touch it; a tyre on a sand-dusted floor, 0.6.
+           Its impedance starts from zero at touch and reaches MuJoCo's default 0.95 over the
+           first millimetre (solimp d0 = 0, where MuJoCo's default is 0.9): a tyre pressing
+           through the layer meets a force that grows from nothing instead of a stiff wall, so
+           it neither bounces on the floor at the physics step's rate nor slides below the
+           friction above (models/pioneer_at/README.md, "Convergence in the physics step"). -->
+      <geom type="plane" priority="1" condim="3" friction="0.6 0.005 0.0001"
+            solimp="0 0.95 0.001" contype="0" conaffinity="3" material="floor"/>
     </default>
   </default>
 

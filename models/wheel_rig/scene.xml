@@ -31,9 +31,12 @@
 
   <worldbody>
     <light name="sun" pos="0 0 4" dir="0 0 -1" directional="true"/>
-    <!-- The floor under the sand (its height is the soil's sand_depth_m) and the sand surface. -->
+    <!-- The floor under the sand (its height is the soil's sand_depth_m) and the sand surface;
+         the floor's contact is the robots' scenes' (models/pioneer_at/scene.xml): friction 0.6,
+         impedance from zero at touch. -->
     <geom name="floor" type="plane" size="4 1 0.1" pos="0 0 -0.3" priority="1" condim="3"
-          friction="0.6 0.005 0.0001" contype="0" conaffinity="3" rgba="0.35 0.35 0.38 1"/>
+          friction="0.6 0.005 0.0001" solimp="0 0.95 0.001" contype="0" conaffinity="3"
+          rgba="0.35 0.35 0.38 1"/>
     <geom name="sand" type="hfield" hfield="bin" pos="0 0 -0.001" contype="0" conaffinity="0"
           rgba="0.85 0.75 0.55 1"/>
     <body name="carriage" pos="-2 0 0.2" childclass="rig">
