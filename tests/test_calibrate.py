@@ -76,18 +76,18 @@ def test_the_shipped_space_parses_with_a_source_for_every_range():
     from experiments.calibrate.space import read_space
 
     space, _ = read_space(ROOT / "experiments" / "specs" / "pioneer_calibration.toml")
-    assert len(space.params) >= 10 and space.fixed == {"timestep_s": 0.001}
+    assert len(space.params) >= 10 and space.fixed == {}  # the run's converged step, 5 ms
     assert all(len(p.source) > 20 for p in space.params)
     assert {"controller_bandwidth_rad_s", "current_limit_nm", "chassis_com_x_m",
             "friction_angle_deg", "sand_depth_m"} <= set(space.keys)
 
 
-def test_the_knobs_space_adds_the_new_knobs_under_the_paper_s_radio_control():
+def test_the_knobs_space_adds_the_new_knobs_to_the_shipped_space():
     from experiments.calibrate.space import read_space
 
     space, _ = read_space(ROOT / "experiments" / "specs" / "pioneer_calibration_knobs.toml")
     shipped, _ = read_space(ROOT / "experiments" / "specs" / "pioneer_calibration.toml")
-    assert space.fixed == {"timestep_s": 0.001, "driver.mode": "joystick"}
+    assert space.fixed == {}  # the default step and operator (the follower): see its header
     assert set(shipped.keys) < set(space.keys)
     assert set(space.keys) - set(shipped.keys) == {
         "stall_torque_spread", "floor_breakaway_ratio", "floor_stribeck_speed_m_s"}
