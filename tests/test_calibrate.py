@@ -21,8 +21,8 @@ from conftest import ROOT, rover_sim
 from experiments.calibrate import objective
 from experiments.calibrate.space import SpaceError, parse_space
 
-#: A small space for the smoke studies: two parameters; the 2.5 ms step (not converged, but the
-#: machinery is what is tested) keeps a trial at a few seconds.
+#: A small space for the smoke studies: two parameters and a fixed step of 2.5 ms, not the
+#: default 5 ms, so that the [fixed] table's effect shows in best.json and the runs' configs.
 SMOKE_SPACE = """
 [fixed]
 timestep_s = 0.0025

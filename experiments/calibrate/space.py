@@ -9,7 +9,7 @@
     source = "RunConfig: the loop's gain margins at 100 Hz"
 
     [fixed]                   # optional: set for every run of every trial (as --set)
-    timestep_s = 0.001
+    "driver.mode" = "joystick"
 
 A parameter's range must lie inside what the run's configuration accepts: each endpoint is
 built into a ``RunConfig`` (``experiments.reproduce.base_config``, so what the paper's run lists
