@@ -223,14 +223,17 @@ def findings_markdown(data: dict) -> str:
   {heading['er2']:.1f} deg for ER2 and {heading['gyro-heading']:.2f} deg with the gyro's
   heading. These lateral errors dominate the winding runs' end points. Expert Rule #2 takes a
   side from the gyro only in the intervals in which exactly one side fails the one-pulse test.
-- **What would change it.** The calibration study (`models/pioneer_at/README.md`) varied the
-  soil, the layer, the track's roughness, the motors' current limit and the wheel loops'
-  bandwidth inside documented ranges: a yielding drive train (a lower current limit, a softer
-  loop) separates the wheels of a side (more intervals in which one slips, a lower front/back
-  correlation) but Fewest Pulses then removes more than the over-count and Expert Rule #2 fails
-  worse. The paper's pattern needs a traction law with a breakaway at the wheel (grip above the
-  sliding traction, as a tyre on a hard floor has and the toy model in the project's notes
-  shows), which the published sand laws do not give over a contact patch of several cm.
+- **What would change it.** Two joint searches (`rover-sim calibrate`;
+  `models/pioneer_at/README.md`, "System identification") varied the drive train (the loops,
+  the current limit, the motor, the gearbox friction and their spreads), the chassis (mass,
+  centre of mass), the tyres' rolling radii, the sand, the layer and a static grip on the floor
+  under it (a Stribeck breakaway) inside documented ranges. A yielding drive train (a lower
+  current limit, a softer loop) separates the wheels of a side (more intervals in which one
+  slips, a lower front/back correlation) but Fewest Pulses then removes more than the
+  over-count and Expert Rule #2 fails worse; the floor's breakaway and the spreads of stall
+  torque and tyre radius gave no wheel that rolls true while its neighbour spins. The paper's
+  pattern needs a traction law in which one wheel of a side grips while the other spins, which
+  neither the published sand laws over a contact patch of several cm nor those knobs give.
 - **Calibrated inside published ranges, not fitted.** No result is set by hand: encoder counts
   and gyro rates come only from the simulated wheel angles and body rate; the experimenter's
   calibration (effective track, distance per count) is shown with and without above."""
