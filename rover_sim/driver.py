@@ -57,6 +57,8 @@ class DriverState(enum.Enum):
 
 
 _ENDED = frozenset((DriverState.DONE, DriverState.TIMED_OUT, DriverState.LOST))
+# The two states a run goes on in (identity tests: cheaper than hashing an Enum member).
+_DRIVING, _SETTLING = DriverState.DRIVING, DriverState.SETTLING
 
 
 class DriverMode(enum.StrEnum):
@@ -238,6 +240,15 @@ class Driver:
         ex, ey = path.end_point
         self._end = (ex, ey)
         self._end_dir = (math.cos(path.end_heading), math.sin(path.end_heading))
+        # The control loop's constants as plain attributes (one look-up each per decision).
+        self._point_at = path.point_at_float
+        self._closest_from = path.closest_from
+        self._stop_tolerance = c.stop_tolerance_m
+        self._two_brake = 2.0 * c.brake_decel_m_s2
+        self._approach_gain, self._creep, self._accel = (
+            c.approach_gain_per_s, c.creep_speed_m_s, c.accel_m_s2)
+        self._lookahead_law = (c.lookahead_base_m, c.lookahead_time_s, c.lookahead_min_m,
+                               c.lookahead_max_m)
         self._length = path.length_m
         self._zone_start = path.length_m - c.end_zone_m
         self._hint: int | None = None
@@ -279,35 +290,35 @@ class Driver:
         if self._t0 is None:
             self._t0 = self._t_prev = t
             self._pose_prev = (x, y, yaw)
-        if self.state in _ENDED:
+        state = self.state
+        if state is not _DRIVING and state is not _SETTLING:  # ended
             return 0.0, 0.0, True
         if t - self._t0 > self.timeout_s:
             self.state = DriverState.TIMED_OUT
             return 0.0, 0.0, True
-        located = self._locate(x, y)
-        if located is None:
-            self.state = DriverState.LOST
-            return 0.0, 0.0, True
-        s, d = located
-        if self.state is DriverState.SETTLING:
-            return self._settle(x, y, yaw, t, d)
-        if d <= self.config.stop_tolerance_m:
-            return self._stop(x, y, yaw, t, d)
-        return self._drive(x, y, yaw, t, s, d)
-
-    def _locate(self, x: float, y: float) -> tuple[float, float] | None:
-        """(arc length s of the closest path point, remaining distance d), or None when the
-        robot is farther than ``max_path_error_m`` from the path. d is measured on the end
-        heading in the last ``end_zone_m`` (< 0: overshot), else as remaining arc length."""
-        s, i = self.path.closest_arc_length((x, y), self._hint)
+        # Locate: the arc length s of the closest path point and the remaining distance d,
+        # measured on the end heading in the last ``end_zone_m`` (< 0: overshot), else as the
+        # remaining arc length; lost farther than ``max_path_error_m`` from the path.
+        hint = self._hint
+        if hint is None:
+            s, i = self.path.closest_arc_length((x, y))
+        else:
+            s, i = self._closest_from(x, y, hint)
         self._hint = i
         ex, ey = self._xs[i] - x, self._ys[i] - y  # to the closest vertex (within 5 mm of the path)
         if ex * ex + ey * ey > self._max_err2:
-            return None
+            self.state = DriverState.LOST
+            return 0.0, 0.0, True
         if s >= self._zone_start:
             ex, ey = self._end
-            return s, (ex - x) * self._end_dir[0] + (ey - y) * self._end_dir[1]
-        return s, self._length - s
+            d = (ex - x) * self._end_dir[0] + (ey - y) * self._end_dir[1]
+        else:
+            d = self._length - s
+        if state is _SETTLING:
+            return self._settle(x, y, yaw, t, d)
+        if d <= self._stop_tolerance:
+            return self._stop(x, y, yaw, t, d)
+        return self._drive(x, y, yaw, t, s, d)
 
     def _settle(self, x: float, y: float, yaw: float, t: float,
                 d: float) -> tuple[float, float, bool]:
@@ -351,46 +362,26 @@ class Driver:
 
     def _drive(self, x: float, y: float, yaw: float, t: float, s: float,
                d: float) -> tuple[float, float, bool]:
-        """DRIVING: the speed law, then pure pursuit on the (extended) path."""
-        v = self._speed(d, t - self._t_prev)
-        omega = self._steer(x, y, yaw, s, v)
-        self._v_prev = v
-        self._t_prev = t
-        self._pose_prev = (x, y, yaw)
-        return v, omega, False
+        """DRIVING: the speed law, then pure pursuit on the (extended) path.
 
-    def _speed(self, d: float, dt: float) -> float:
-        """Cruise, braking profile, final approach, creep floor; then the start ramp (m/s)."""
-        c = self.config
+        Speed: cruise, the braking profile sqrt(2 a_brake d), the final approach k_d d, the creep
+        floor; then the start ramp v_prev + a dt (m/s). Steering: pure pursuit towards the point
+        one lookahead ahead on the path, continued straight along its end heading (rad/s)."""
         v = self.speed_m_s
-        v_brake = math.sqrt(2.0 * c.brake_decel_m_s2 * d)
+        v_brake = math.sqrt(self._two_brake * d)
         if v_brake < v:
             v = v_brake
-        v_approach = c.approach_gain_per_s * d
+        v_approach = self._approach_gain * d
         if v_approach < v:
             v = v_approach
-        if v < c.creep_speed_m_s:
-            v = c.creep_speed_m_s
-        v_ramp = self._v_prev + c.accel_m_s2 * dt
+        if v < self._creep:
+            v = self._creep
+        v_ramp = self._v_prev + self._accel * (t - self._t_prev)
         if v_ramp < v:
             v = v_ramp
-        return v
-
-    def _lookahead(self, v: float) -> float:
-        """The pure-pursuit lookahead at speed ``v``, m: clip(L0 + k_L v, L_min, L_max)."""
-        c = self.config
-        lookahead = c.lookahead_base_m + c.lookahead_time_s * v
-        if lookahead < c.lookahead_min_m:
-            return c.lookahead_min_m
-        if lookahead > c.lookahead_max_m:
-            return c.lookahead_max_m
-        return lookahead
-
-    def _steer(self, x: float, y: float, yaw: float, s: float, v: float) -> float:
-        """Pure pursuit towards the point one lookahead ahead on the (extended) path (rad/s)."""
         s_goal = s + self._lookahead(v)
         if s_goal <= self._length:
-            gx, gy = self.path.point_at(s_goal)
+            gx, gy = self._point_at(s_goal)
         else:
             extra = s_goal - self._length
             gx = self._end[0] + extra * self._end_dir[0]
@@ -400,7 +391,20 @@ class Driver:
         lateral = -sy * dx + cy * dy  # goal's offset to the left in the robot frame, m
         dist2 = dx * dx + dy * dy
         self._aim = (lateral, dist2)
-        return 2.0 * lateral / dist2 * v if dist2 > 1e-12 else 0.0
+        self._v_prev = v
+        self._t_prev = t
+        self._pose_prev = (x, y, yaw)
+        return v, 2.0 * lateral / dist2 * v if dist2 > 1e-12 else 0.0, False
+
+    def _lookahead(self, v: float) -> float:
+        """The pure-pursuit lookahead at speed ``v``, m: clip(L0 + k_L v, L_min, L_max)."""
+        base, per_speed, low, high = self._lookahead_law
+        lookahead = base + per_speed * v
+        if lookahead < low:
+            return low
+        if lookahead > high:
+            return high
+        return lookahead
 
 
 class Joystick(Driver):
@@ -430,6 +434,7 @@ class Joystick(Driver):
                  rng: np.random.Generator) -> None:
         super().__init__(path, speed_m_s, config)
         self.rng = rng
+        self._preview_time = self.config.preview_time_s
         self.stick = (0.0, 0.0)  # the held (v, omega)
         self._pending: tuple[float, float, float, float] | None = None  # seen, move, v, omega
         self.corrections: list[tuple[float, float, float, float]] = []
@@ -453,7 +458,8 @@ class Joystick(Driver):
     def _lookahead(self, v: float) -> float:
         """The follower's lookahead, or the operator's preview (``preview_time_s`` v) if
         longer, m."""
-        return max(super()._lookahead(v), self.config.preview_time_s * v)
+        follower, preview = Driver._lookahead(self, v), self._preview_time * v
+        return preview if preview > follower else follower  # max(follower, preview)
 
     def _throttle(self, v_d: float) -> float:
         """The throttle's step for the wanted speed, m/s: 0, the creep speed, or a whole

@@ -17,8 +17,8 @@ length, and cheap scalar look-ups (:meth:`Path.closest_arc_length`, :meth:`Path.
 
 from __future__ import annotations
 
-import bisect
 import math
+from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -132,43 +132,53 @@ class Path:
             closest vertex, to pass back as the next ``hint``.
         """
         px, py = float(xy[0]), float(xy[1])
+        if hint is None:
+            pts = self.points
+            i = int(np.argmin((pts[:, 0] - px) ** 2 + (pts[:, 1] - py) ** 2))
+            return self._project(px, py, i), i
+        return self.closest_from(px, py, int(hint))
+
+    def closest_from(self, px: float, py: float, hint: int) -> tuple[float, int]:
+        """:meth:`closest_arc_length` of the point (px, py) (floats, m) from vertex ``hint``
+        (an int): the control loop's call, without the argument conversions."""
         xs, ys = self._xs, self._ys
         last = len(xs) - 1
-        if hint is None:
-            i = int(np.argmin((self.points[:, 0] - px) ** 2 + (self.points[:, 1] - py) ** 2))
-        else:
-            i = min(max(int(hint), 0), last)
-            d = (xs[i] - px) ** 2 + (ys[i] - py) ** 2
-            while i < last:
-                dn = (xs[i + 1] - px) ** 2 + (ys[i + 1] - py) ** 2
-                if dn >= d:
-                    break
-                i += 1
-                d = dn
-            while i > 0:
-                dn = (xs[i - 1] - px) ** 2 + (ys[i - 1] - py) ** 2
-                if dn >= d:
-                    break
-                i -= 1
-                d = dn
-        # Project onto the segment ahead of / behind vertex i, whichever the point lies beside.
-        s = self._s
-        if i < last:
+        i = hint if 0 <= hint <= last else min(max(hint, 0), last)
+        d = (xs[i] - px) ** 2 + (ys[i] - py) ** 2
+        while i < last:
+            dn = (xs[i + 1] - px) ** 2 + (ys[i + 1] - py) ** 2
+            if dn >= d:
+                break
+            i += 1
+            d = dn
+        while i > 0:
+            dn = (xs[i - 1] - px) ** 2 + (ys[i - 1] - py) ** 2
+            if dn >= d:
+                break
+            i -= 1
+            d = dn
+        return self._project(px, py, i), i
+
+    def _project(self, px: float, py: float, i: int) -> float:
+        """Arc length of (px, py) projected onto the segment ahead of / behind vertex i,
+        whichever the point lies beside."""
+        xs, ys, s = self._xs, self._ys, self._s
+        if i < len(xs) - 1:
             ex, ey = xs[i + 1] - xs[i], ys[i + 1] - ys[i]
             t = ((px - xs[i]) * ex + (py - ys[i]) * ey) / (ex * ex + ey * ey)
             if t > 0.0:
-                return s[i] + min(t, 1.0) * (s[i + 1] - s[i]), i
+                return s[i] + min(t, 1.0) * (s[i + 1] - s[i])
         if i > 0:
             ex, ey = xs[i] - xs[i - 1], ys[i] - ys[i - 1]
             t = ((px - xs[i - 1]) * ex + (py - ys[i - 1]) * ey) / (ex * ex + ey * ey)
             if t < 1.0:
-                return s[i - 1] + max(t, 0.0) * (s[i] - s[i - 1]), i
-        return s[i], i
+                return s[i - 1] + max(t, 0.0) * (s[i] - s[i - 1])
+        return s[i]
 
     def _segment(self, s: float) -> tuple[int, float]:
         """Segment index j and fraction f in [0, 1] of arc length s (clipped to the path)."""
         sl = self._s
-        j = bisect.bisect_right(sl, s) - 1
+        j = bisect_right(sl, s) - 1
         if j < 0:
             return 0, 0.0
         if j >= len(sl) - 1:
@@ -181,9 +191,7 @@ class Path:
         A scalar gives an (x, y) tuple (fast path); an array of shape (k,) gives a (k, 2) array.
         """
         if isinstance(s, (float, int)) or np.ndim(s) == 0:
-            j, f = self._segment(float(s))
-            xs, ys = self._xs, self._ys
-            return (xs[j] + f * (xs[j + 1] - xs[j]), ys[j] + f * (ys[j + 1] - ys[j]))
+            return self.point_at_float(float(s))
         sa = np.asarray(s, dtype=float)
         return np.stack(
             [
@@ -192,6 +200,19 @@ class Path:
             ],
             axis=-1,
         )
+
+    def point_at_float(self, s: float) -> tuple[float, float]:
+        """:meth:`point_at` of a float ``s``: the control loop's call, one function deep."""
+        sl = self._s
+        j = bisect_right(sl, s) - 1
+        xs, ys = self._xs, self._ys
+        if j < 0:
+            j, f = 0, 0.0
+        elif j >= len(sl) - 1:
+            j, f = len(sl) - 2, 1.0
+        else:
+            f = (s - sl[j]) / (sl[j + 1] - sl[j])
+        return (xs[j] + f * (xs[j + 1] - xs[j]), ys[j] + f * (ys[j + 1] - ys[j]))
 
     def heading_at(self, s: float | np.ndarray) -> float | np.ndarray:
         """Tangent direction (rad, wrapped to [-pi, pi)) at arc length ``s`` (m), clipped.

@@ -129,6 +129,24 @@ def test_point_and_heading_scalar_match_vectorised() -> None:
         assert path.heading_at(float(sk)) == pytest.approx(vec_h[k], abs=1e-12)
 
 
+@pytest.mark.parametrize("name", sorted(PATHS))
+def test_the_loops_scalar_calls_are_the_public_ones(name: str) -> None:
+    path = make_path(name)
+    rng = np.random.default_rng(8)
+    hint = 0
+    for x, y in zip(np.sort(rng.uniform(-0.5, 10.5, 300)).tolist(),
+                    rng.uniform(-0.3, 0.3, 300).tolist(), strict=True):
+        s, i = path.closest_from(x, y, hint)
+        assert (s, i) == path.closest_arc_length((x, y), hint)
+        hint = i
+    assert path.closest_from(1.0, 0.0, -5) == path.closest_arc_length((1.0, 0.0), -5)
+    # Clipped to the path: its first and last vertices, exactly; a vertex at its arc length.
+    assert path.point_at_float(-1.0) == tuple(path.points[0])
+    assert path.point_at_float(path.length_m + 1.0) == path.end_point
+    j = len(path.arc_length) // 3
+    assert path.point_at_float(float(path.arc_length[j])) == tuple(path.points[j])
+
+
 def test_path_arrays_are_read_only() -> None:
     path = make_path("winding")
     with pytest.raises(ValueError):
