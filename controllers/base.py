@@ -125,11 +125,47 @@ def wheel_rates_from_twist(
     if not (0.0 < wheel_radius < math.inf and 0.0 < track_width < math.inf):  # one test per call
         for label, x in (("wheel_radius", wheel_radius), ("track_width", track_width)):
             number(x, label, low=0.0, low_open=True, unit="m")
-    left = (v - omega * track_width / 2.0) / wheel_radius
-    right = (v + omega * track_width / 2.0) / wheel_radius
+    left, right = side_rates_from_twist(v, omega, wheel_radius, track_width)
     if per_side == 2:
         return np.array([left, left, right, right], dtype=float)
     return np.repeat(np.array([left, right], dtype=float), per_side)
+
+
+def side_rates_from_twist(v: float, omega: float, wheel_radius: float,
+                          track_width: float) -> tuple[float, float]:
+    """:func:`wheel_rates_from_twist`'s two rates as floats, (w_L, w_R) rad/s, unchecked: the
+    control loop's call (its caller checks r and B once)."""
+    return (v - omega * track_width / 2.0) / wheel_radius, (
+        v + omega * track_width / 2.0) / wheel_radius
+
+
+class AckermannKinematics:
+    """:func:`ackermann_from_twist` for one robot, into arrays it owns and the caller's: the same
+    numpy operations on the same values (the same bits), without allocating.
+
+    ``kinematics(v, omega, rates)`` writes the wheel rates (rad/s) into ``rates`` (n,) and the
+    steering angles (rad) into :attr:`angles` (n,).
+    """
+
+    def __init__(self, wheel_xy: np.ndarray, wheel_radius: float) -> None:
+        xy = np.asarray(wheel_xy, dtype=float)
+        self._x, self._y = xy[:, 0].copy(), xy[:, 1].copy()
+        self.wheel_radius = wheel_radius
+        n = len(xy)
+        self.angles = np.zeros(n)
+        self._vx, self._vy, self._cos, self._sin = (np.zeros(n) for _ in range(4))
+        self._fold = np.zeros(n, dtype=bool)
+
+    def __call__(self, v: float, omega: float, rates: np.ndarray) -> None:
+        vx, vy, delta, fold = self._vx, self._vy, self.angles, self._fold
+        np.subtract(v, np.multiply(omega, self._y, out=vx), out=vx)
+        np.multiply(omega, self._x, out=vy)
+        np.arctan2(vy, vx, out=delta)
+        np.subtract(delta, math.pi, out=delta, where=np.greater(delta, math.pi / 2, out=fold))
+        np.add(delta, math.pi, out=delta, where=np.less(delta, -math.pi / 2, out=fold))
+        c = np.multiply(vx, np.cos(delta, out=self._cos), out=self._cos)
+        np.add(c, np.multiply(vy, np.sin(delta, out=self._sin), out=self._sin), out=c)
+        np.divide(c, self.wheel_radius, out=rates)
 
 
 def ackermann_from_twist(v: float, omega: float, wheel_xy: np.ndarray,

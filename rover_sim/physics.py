@@ -100,8 +100,9 @@ class Physics:
         s = d.sensordata
         self._angles = s[self._angle_cols]
         self._gyro_z = s[self._gyro.start + 2 : self._gyro.start + 3]
-        self._quat_now = s[self._quat]
-        self._xy_now = s[self._pos.start : self._pos.start + 2]
+        # pose's read-outs as memoryviews: their tolist is the plainest C path to Python floats
+        self._quat_now = memoryview(s[self._quat])
+        self._xy_now = memoryview(s[self._pos.start : self._pos.start + 2])
         n = len(self.wheels)
         self._ctrl = d.ctrl[:n]  # the drive motors, in wheel order
         self._steer = d.ctrl[n:2 * n] if self.robot.steered else None  # the steering servos
@@ -207,9 +208,8 @@ class Physics:
     def pose(self) -> tuple[float, float, float]:
         """(x, y, yaw) of the chassis in the world frame; yaw unwrapped (accumulated) rad."""
         w, qx, qy, qz = self._quat_now.tolist()  # Python floats: cheaper arithmetic
-        yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        step = (yaw - self._yaw_last + math.pi) % (2.0 * math.pi) - math.pi
-        self._yaw_unwrapped += step
+        yaw = _atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        self._yaw_unwrapped += (yaw - self._yaw_last + _PI) % _TWO_PI - _PI
         self._yaw_last = yaw
         x, y = self._xy_now.tolist()
         return x, y, self._yaw_unwrapped
@@ -217,6 +217,9 @@ class Physics:
     def to_xml(self) -> str:
         """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""
         return self.spec.to_xml()
+
+
+_atan2, _PI, _TWO_PI = math.atan2, math.pi, 2.0 * math.pi  # pose's, one look-up each
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

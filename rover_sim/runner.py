@@ -34,10 +34,10 @@ import numpy as np
 
 from controllers import (
     ControllerName,
-    ackermann_from_twist,
     make_controller,
     wheel_rates_from_twist,
 )
+from controllers.base import AckermannKinematics, side_rates_from_twist
 from controllers.p2os import P2OS
 from controllers.plant import WheelPlant
 from controllers.tuning import design_ccc_gains, design_pid_gains
@@ -181,11 +181,11 @@ class _Loop:
         self.physics, self.relative = physics, start.relative
 
     def decide(self, k: int) -> tuple[np.ndarray, bool]:
-        """The operator's decision at control period k: (wheel rates, done)."""
-        physics = self.physics
-        v, omega, done = self.driver.command(*self.relative(*physics.pose()), k * self.dt)
-        cmd_rates = self.wheel_rates(v, omega)
-        self.operator_cmd[k // self.operator_every] = cmd_rates
+        """The operator's decision at control period k: (wheel rates, done). The rates are this
+        decision's row of ``operator_cmd`` (written in place; no later decision writes it)."""
+        v, omega, done = self.driver.command(*self.relative(*self.physics.pose()), k * self.dt)
+        cmd_rates = self.operator_cmd[k // self.operator_every]
+        self.wheel_rates(v, omega, cmd_rates)
         return cmd_rates, done
 
     def check(self, k: int, progress: Callable[[float], None] | None) -> None:
@@ -243,29 +243,46 @@ def run_loop_compiled(episode: Episode, firmware: Firmware, start: StartFrame,
     return loop.drive(k, wall0)
 
 
-def wheel_commands(episode: Episode) -> Callable[[float, float], np.ndarray]:
-    """The robot's firmware: a commanded twist (v m/s, omega rad/s) to wheel rates (rad/s).
+def wheel_commands(episode: Episode) -> Callable[[float, float, np.ndarray], None]:
+    """The robot's firmware: ``wheel_rates(v, omega, rates)`` writes the wheel rates (rad/s) of a
+    commanded twist (v m/s, omega rad/s) into ``rates`` (n,).
 
-    Skid steering: the sides at v -+ omega B_fw / 2 (``RunConfig.firmware_track``); a robot
-    with steered wheels holds them straight. Ackermann steering: every wheel steered about one
-    instantaneous centre and turned at its distance to it (``controllers.ackermann_from_twist``);
-    the steering servos are commanded as the rates are."""
+    Skid steering: the sides at v -+ omega B_fw / 2 (``RunConfig.firmware_track``;
+    ``controllers.wheel_rates_from_twist``'s arithmetic); a robot with steered wheels holds them
+    straight. Ackermann steering: every wheel steered about one instantaneous centre and turned
+    at its distance to it (``controllers.ackermann_from_twist``'s arithmetic); the steering
+    servos are commanded as the rates are."""
     config, physics = episode.config, episode.physics
     r = physics.geometry.wheel_radius_m
     per_side = physics.robot.per_side
     if config.steering == Steering.ACKERMANN:
-        xy = np.asarray(physics.geometry.wheel_xy)
+        kinematics, steer = AckermannKinematics(physics.geometry.wheel_xy, r), physics.steer
+        angles = kinematics.angles
 
-        def ackermann(v: float, omega: float) -> np.ndarray:
-            rates, angles = ackermann_from_twist(v, omega, xy, r)
-            physics.steer(angles)
-            return rates
+        def ackermann(v: float, omega: float, rates: np.ndarray) -> None:
+            kinematics(v, omega, rates)
+            steer(angles)
 
         return ackermann
     if physics.robot.steered:
         physics.steer(np.zeros(len(physics.wheels)))
     b_fw = config.firmware_track(physics.geometry.track_width_m)
-    return lambda v, omega: wheel_rates_from_twist(v, omega, r, b_fw, per_side)
+    wheel_rates_from_twist(0.0, 0.0, r, b_fw, per_side)  # checks r and B_fw once
+    left_wheels, right_wheels = range(per_side), range(per_side, 2 * per_side)
+
+    def skid(v: float, omega: float, rates: np.ndarray) -> None:
+        left, right = side_rates_from_twist(v, omega, r, b_fw)
+        for j in left_wheels:
+            rates[j] = left
+        for j in right_wheels:
+            rates[j] = right
+
+    def four_wheels(v: float, omega: float, rates: np.ndarray) -> None:  # skid, unrolled
+        left, right = side_rates_from_twist(v, omega, r, b_fw)
+        rates[0] = rates[1] = left
+        rates[2] = rates[3] = right
+
+    return four_wheels if per_side == 2 else skid
 
 
 def log_rows(k: int, every: int) -> np.ndarray:

@@ -30,6 +30,7 @@ from controllers import (
     stability_report,
     wheel_rates_from_twist,
 )
+from controllers.base import AckermannKinematics, ackermann_from_twist, side_rates_from_twist
 from controllers.tuning import closed_loop_poles, discrete_plant, gain_margin, pole_radius
 
 CPR = 9963
@@ -322,6 +323,30 @@ def test_wheel_rates_from_twist_exact():
     )
     with pytest.raises(ValueError, match="wheel_radius"):
         wheel_rates_from_twist(1.0, 0.0, 0.0, 0.4)
+
+
+def test_side_rates_are_the_wheel_rates_of_each_side():
+    assert side_rates_from_twist(0.5, 1.0, 0.125, 0.5) == (2.0, 6.0)
+    rng = np.random.default_rng(3)
+    for v, omega in rng.uniform(-2.0, 2.0, (200, 2)).tolist():
+        left, right = side_rates_from_twist(v, omega, 0.111, 0.56)
+        rates = wheel_rates_from_twist(v, omega, 0.111, 0.56, per_side=3)
+        assert rates.tolist() == [left] * 3 + [right] * 3  # the same bits
+
+
+def test_ackermann_kinematics_gives_ackermann_from_twists_bits():
+    xy = np.array([[0.4, 0.3], [0.0, 0.35], [-0.4, 0.3], [0.4, -0.3], [0.0, -0.35], [-0.4, -0.3]])
+    kinematics, rates = AckermannKinematics(xy, 0.1), np.zeros(6)
+    rng = np.random.default_rng(4)
+    twists = [(0.3, 0.0), (0.0, 0.5), (-0.2, 0.1), (0.05, 3.0), *rng.uniform(-1.5, 1.5, (300, 2))]
+    folded = 0
+    for v, omega in twists:
+        expected_rates, expected_angles = ackermann_from_twist(float(v), float(omega), xy, 0.1)
+        kinematics(float(v), float(omega), rates)
+        assert rates.tobytes() == expected_rates.tobytes()
+        assert kinematics.angles.tobytes() == expected_angles.tobytes()
+        folded += bool(np.any(rates < 0.0))  # a wheel rolling backwards: its angle was folded
+    assert folded > 10
 
 
 def test_factory_builds_registered_controllers_and_refuses_others():
