@@ -143,7 +143,7 @@ class Path:
         (an int): the control loop's call, without the argument conversions."""
         xs, ys = self._xs, self._ys
         last = len(xs) - 1
-        i = hint if 0 <= hint <= last else min(max(hint, 0), last)
+        i = start = hint if 0 <= hint <= last else min(max(hint, 0), last)
         d = (xs[i] - px) ** 2 + (ys[i] - py) ** 2
         while i < last:
             dn = (xs[i + 1] - px) ** 2 + (ys[i + 1] - py) ** 2
@@ -151,12 +151,13 @@ class Path:
                 break
             i += 1
             d = dn
-        while i > 0:
-            dn = (xs[i - 1] - px) ** 2 + (ys[i - 1] - py) ** 2
-            if dn >= d:
-                break
-            i -= 1
-            d = dn
+        if i == start:  # (moved ahead, the vertex behind is farther: the climb came from it)
+            while i > 0:
+                dn = (xs[i - 1] - px) ** 2 + (ys[i - 1] - py) ** 2
+                if dn >= d:
+                    break
+                i -= 1
+                d = dn
         return self._project(px, py, i), i
 
     def _project(self, px: float, py: float, i: int) -> float:
