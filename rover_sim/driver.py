@@ -393,7 +393,6 @@ class Driver:
         self._aim = (lateral, dist2)
         self._v_prev = v
         self._t_prev = t
-        self._pose_prev = (x, y, yaw)
         return v, 2.0 * lateral / dist2 * v if dist2 > 1e-12 else 0.0, False
 
     def _lookahead(self, v: float) -> float:
