@@ -140,8 +140,9 @@ def side_rates_from_twist(v: float, omega: float, wheel_radius: float,
 
 
 class AckermannKinematics:
-    """:func:`ackermann_from_twist` for one robot, into arrays it owns and the caller's: the same
-    numpy operations on the same values (the same bits), without allocating.
+    """:func:`ackermann_from_twist` for one robot, the control loop's call: the same operations
+    on the same values (the same bits), the arithmetic on floats and only the angle functions
+    in numpy.
 
     ``kinematics(v, omega, rates)`` writes the wheel rates (rad/s) into ``rates`` (n,) and the
     steering angles (rad) into :attr:`angles` (n,).
@@ -149,23 +150,25 @@ class AckermannKinematics:
 
     def __init__(self, wheel_xy: np.ndarray, wheel_radius: float) -> None:
         xy = np.asarray(wheel_xy, dtype=float)
-        self._x, self._y = xy[:, 0].copy(), xy[:, 1].copy()
+        self._x, self._y = xy[:, 0].tolist(), xy[:, 1].tolist()
         self.wheel_radius = wheel_radius
         n = len(xy)
         self.angles = np.zeros(n)
-        self._vx, self._vy, self._cos, self._sin = (np.zeros(n) for _ in range(4))
-        self._fold = np.zeros(n, dtype=bool)
+        self._vx, self._vy = np.zeros(n), np.zeros(n)
 
     def __call__(self, v: float, omega: float, rates: np.ndarray) -> None:
-        vx, vy, delta, fold = self._vx, self._vy, self.angles, self._fold
-        np.subtract(v, np.multiply(omega, self._y, out=vx), out=vx)
-        np.multiply(omega, self._x, out=vy)
-        np.arctan2(vy, vx, out=delta)
-        np.subtract(delta, math.pi, out=delta, where=np.greater(delta, math.pi / 2, out=fold))
-        np.add(delta, math.pi, out=delta, where=np.less(delta, -math.pi / 2, out=fold))
-        c = np.multiply(vx, np.cos(delta, out=self._cos), out=self._cos)
-        np.add(c, np.multiply(vy, np.sin(delta, out=self._sin), out=self._sin), out=c)
-        np.divide(c, self.wheel_radius, out=rates)
+        vx = [v - omega * y for y in self._y]
+        vy = [omega * x for x in self._x]
+        self._vx[:], self._vy[:] = vx, vy
+        delta = np.arctan2(self._vy, self._vx, out=self.angles)
+        for d in delta.tolist():
+            if not -math.pi / 2 <= d <= math.pi / 2:  # fold (NaN too: the fold keeps it)
+                np.subtract(delta, math.pi, out=delta, where=delta > math.pi / 2)
+                np.add(delta, math.pi, out=delta, where=delta < -math.pi / 2)
+                break
+        r = self.wheel_radius
+        rates[:] = [(a * c + b * s) / r for a, b, c, s in zip(
+            vx, vy, np.cos(delta).tolist(), np.sin(delta).tolist(), strict=True)]
 
 
 def ackermann_from_twist(v: float, omega: float, wheel_xy: np.ndarray,
