@@ -434,12 +434,13 @@ class Joystick(Driver):
         super().__init__(path, speed_m_s, config)
         self.rng = rng
         self._preview_time = self.config.preview_time_s
+        self._speed_steps, self._dead_band = self.config.speed_steps, self.config.dead_band_m
         self.stick = (0.0, 0.0)  # the held (v, omega)
         self._pending: tuple[float, float, float, float] | None = None  # seen, move, v, omega
         self.corrections: list[tuple[float, float, float, float]] = []
 
     def command(self, x: float, y: float, yaw: float, t: float) -> tuple[float, float, bool]:
-        v_d, omega_d, done = super().command(x, y, yaw, t)
+        v_d, omega_d, done = Driver.command(self, x, y, yaw, t)
         if done:
             self.stick = (0.0, 0.0)
             return 0.0, 0.0, True
@@ -465,9 +466,10 @@ class Joystick(Driver):
         multiple of cruise / speed_steps (the nearest; never above the cruise speed)."""
         if v_d <= 0.0:
             return 0.0
-        step = self.speed_m_s / self.config.speed_steps
-        level = min(math.floor(v_d / step + 0.5), self.config.speed_steps) * step
-        return level if level >= self.config.creep_speed_m_s else self.config.creep_speed_m_s
+        steps, creep = self._speed_steps, self._creep
+        step = self.speed_m_s / steps
+        level = min(math.floor(v_d / step + 0.5), steps) * step
+        return level if level >= creep else creep
 
     def _steering(self, omega_d: float) -> float:
         """The steering stick's step nearest the wanted yaw rate, rad/s."""
@@ -478,11 +480,11 @@ class Joystick(Driver):
         """The throttle's step has changed, or the aim point is beyond the dead band."""
         if self._throttle(v_d) != self.stick[0]:
             return True
-        if v_d <= 0.0 or self.state is not DriverState.DRIVING:
+        if v_d <= 0.0 or self.state is not _DRIVING:
             return False
         lateral, dist2 = self._aim
         held = self.stick[1] * dist2 / (2.0 * v_d)  # where the held yaw rate's arc passes, m
-        return abs(lateral - held) > self.config.dead_band_m
+        return abs(lateral - held) > self._dead_band
 
 
 def make_driver(path: Path, speed_m_s: float, config: DriverConfig | None = None, *,
