@@ -125,11 +125,50 @@ def wheel_rates_from_twist(
     if not (0.0 < wheel_radius < math.inf and 0.0 < track_width < math.inf):  # one test per call
         for label, x in (("wheel_radius", wheel_radius), ("track_width", track_width)):
             number(x, label, low=0.0, low_open=True, unit="m")
-    left = (v - omega * track_width / 2.0) / wheel_radius
-    right = (v + omega * track_width / 2.0) / wheel_radius
+    left, right = side_rates_from_twist(v, omega, wheel_radius, track_width)
     if per_side == 2:
         return np.array([left, left, right, right], dtype=float)
     return np.repeat(np.array([left, right], dtype=float), per_side)
+
+
+def side_rates_from_twist(v: float, omega: float, wheel_radius: float,
+                          track_width: float) -> tuple[float, float]:
+    """:func:`wheel_rates_from_twist`'s two rates as floats, (w_L, w_R) rad/s, unchecked: the
+    control loop's call (its caller checks r and B once)."""
+    return (v - omega * track_width / 2.0) / wheel_radius, (
+        v + omega * track_width / 2.0) / wheel_radius
+
+
+class AckermannKinematics:
+    """:func:`ackermann_from_twist` for one robot, the control loop's call: the same operations
+    on the same values (the same bits), the arithmetic on floats and only the angle functions
+    in numpy.
+
+    ``kinematics(v, omega, rates)`` writes the wheel rates (rad/s) into ``rates`` (n,) and the
+    steering angles (rad) into :attr:`angles` (n,).
+    """
+
+    def __init__(self, wheel_xy: np.ndarray, wheel_radius: float) -> None:
+        xy = np.asarray(wheel_xy, dtype=float)
+        self._x, self._y = xy[:, 0].tolist(), xy[:, 1].tolist()
+        self.wheel_radius = wheel_radius
+        n = len(xy)
+        self.angles = np.zeros(n)
+        self._vx, self._vy = np.zeros(n), np.zeros(n)
+
+    def __call__(self, v: float, omega: float, rates: np.ndarray) -> None:
+        vx = [v - omega * y for y in self._y]
+        vy = [omega * x for x in self._x]
+        self._vx[:], self._vy[:] = vx, vy
+        delta = np.arctan2(self._vy, self._vx, out=self.angles)
+        for d in delta.tolist():
+            if not -math.pi / 2 <= d <= math.pi / 2:  # fold (NaN too: the fold keeps it)
+                np.subtract(delta, math.pi, out=delta, where=delta > math.pi / 2)
+                np.add(delta, math.pi, out=delta, where=delta < -math.pi / 2)
+                break
+        r = self.wheel_radius
+        rates[:] = [(a * c + b * s) / r for a, b, c, s in zip(
+            vx, vy, np.cos(delta).tolist(), np.sin(delta).tolist(), strict=True)]
 
 
 def ackermann_from_twist(v: float, omega: float, wheel_xy: np.ndarray,
