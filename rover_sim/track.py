@@ -87,9 +87,14 @@ def make_heightfield(config: TrackConfig, rng: np.random.Generator) -> Heightfie
         depth = config.footprint_depth_m * rng.uniform(0.5, 1.0, n_prints)
         angle = rng.normal(0.0, 0.35, n_prints)
         a, b = config.footprint_length_m / 2, config.footprint_width_m / 2
+        # each dent and its rim lie within 1.3 of the long semi-axis of its centre; outside,
+        # they add exactly nothing, so only the cells of that square are computed
+        reach = 1.3 * max(a, b) + config.cell_m
         for k in range(n_prints):
+            rows = slice(np.searchsorted(y, cy[k] - reach), np.searchsorted(y, cy[k] + reach))
+            cols = slice(np.searchsorted(x, cx[k] - reach), np.searchsorted(x, cx[k] + reach))
             c, s = np.cos(angle[k]), np.sin(angle[k])
-            dx, dy = xx - cx[k], yy - cy[k]
+            dx, dy = xx[rows, cols] - cx[k], yy[rows, cols] - cy[k]
             u = (c * dx + s * dy) / a
             v = (-s * dx + c * dy) / b
             r2 = u * u + v * v
@@ -97,8 +102,8 @@ def make_heightfield(config: TrackConfig, rng: np.random.Generator) -> Heightfie
             inside = r2 < 1.0
             dent = np.where(inside, 0.5 * (1 + np.cos(np.pi * np.sqrt(r2))), 0.0)
             rim = np.where((r2 >= 1.0) & (r2 < 1.69), np.sin(np.pi * (np.sqrt(r2) - 1) / 0.3), 0)
-            heights -= depth[k] * dent
-            heights += 0.25 * depth[k] * np.clip(rim, 0, None)
+            heights[rows, cols] -= depth[k] * dent
+            heights[rows, cols] += 0.25 * depth[k] * np.clip(rim, 0, None)
 
     # Small irregularities: white noise smoothed by a Gaussian kernel of the correlation length.
     if config.roughness_m > 0:
@@ -114,12 +119,21 @@ def make_heightfield(config: TrackConfig, rng: np.random.Generator) -> Heightfie
 
 
 def _gaussian_smooth(a: np.ndarray, sigma: float) -> np.ndarray:
-    """Separable Gaussian smoothing with reflecting edges (sigma in cells)."""
+    """Separable Gaussian smoothing with reflecting edges (sigma in cells).
+
+    Each pass is one ``np.convolve`` over the lines laid end to end, each padded by reflection:
+    every output is the dot product of the same kernel with the same samples as a convolution
+    line by line, so the result is that one's bit for bit, at a small part of its cost."""
     half = int(np.ceil(3 * sigma))
     k = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
     k /= k.sum()
 
-    def smooth(line: np.ndarray) -> np.ndarray:
-        return np.convolve(np.pad(line, half, "reflect"), k, "valid")
+    def along_rows(b: np.ndarray) -> np.ndarray:
+        padded = np.pad(b, ((0, 0), (half, half)), "reflect")
+        flat = np.zeros(padded.size)
+        flat[:padded.size - 2 * half] = np.convolve(padded.ravel(), k, "valid")
+        return flat.reshape(padded.shape)[:, :b.shape[1]]  # row i's outputs start at i * width
 
-    return np.apply_along_axis(smooth, 0, np.apply_along_axis(smooth, 1, a))
+    # laid out as line-by-line smoothing along the columns leaves it (Fortran order), so that
+    # sums over it (the roughness's scale, below) add in the same order
+    return np.ascontiguousarray(along_rows(along_rows(a).T)).T
