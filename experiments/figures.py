@@ -44,6 +44,27 @@ def write_figures(data: dict, out: Path, figures: Sequence[str] | None = None) -
     return names
 
 
+def warm_up(payload: dict) -> dict:
+    """Worker (``experiments.engine.Task``): pay a figure worker's first costs ahead of its
+    figures (matplotlib's import, its fonts and first draw: ~0.9 s), on a worker that would
+    otherwise sit idle (``reproduce.run_all``: one that has no run left); {} or {"error": why},
+    never an exception. The figures drawn after it are the same."""
+    import io
+
+    try:
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(2, 2))
+        ax.plot([0, 1], [0, 1], marker="o", label="warm-up")
+        ax.set_title("warm-up")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(io.BytesIO(), format="png", dpi=120)
+        plt.close(fig)
+    except Exception as exc:  # the figures themselves will say what is wrong
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    return {}
+
+
 def figures_task(payload: dict) -> dict:
     """Worker (``experiments.engine.Task``): the figures ``payload["figures"]`` of
     ``payload["data"]`` into ``payload["out"]``; {"files": {figure: its files}} or {"error":

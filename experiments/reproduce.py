@@ -23,7 +23,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -103,20 +103,29 @@ def simulate_task(payload: dict) -> dict:
 
 
 def run_all(runs: list[PlannedRun], out: Path, executor=None, *, jobs: int | None = None,
-            quiet: bool = True, timeline: Timeline | None = None) -> dict[str, dict]:
+            quiet: bool = True, timeline: Timeline | None = None,
+            warm_up: Callable[[dict], dict] | None = None) -> dict[str, dict]:
     """Simulate every planned run on ``executor`` (``experiments.executors``; None: local worker
     processes, ``jobs`` of them), longest first, each written into ``out/NAME`` as it ends; a
     line per run unless ``quiet``; each run's timing into ``timeline``. Returns name -> what
-    the evaluation needs (or its error)."""
+    the evaluation needs (or its error).
+
+    ``warm_up`` (a task function, given with ``executor``): sent to each worker that has no run
+    left, once per slot of the executor, not waited for: what the workers do next (the
+    figures, ``figures.warm_up``) starts from there while the last runs end and the parent
+    evaluates."""
     from experiments.executors import LocalExecutor
 
     if not runs:
         return {}
     progress = Progress(sum(r.cost for r in runs))
+    warming = [warm_up] * (executor.capacity if warm_up is not None and executor else 0)
 
     def report(task: Task, res: dict) -> None:
         if timeline is not None:
             timeline.task(task.key, res.get("timing"))
+        if warming and not queue.pending:  # its worker has nothing left to run
+            executor.submit(warming.pop(), {})
         elapsed, eta = progress.done(task.item.cost)
         if not quiet:
             _report_progress(task.item, res, len(queue.results), len(runs), elapsed, eta)
@@ -144,14 +153,16 @@ def _report_progress(run: PlannedRun, res: dict, n_done: int, n_runs: int, elaps
 
 def reproduce_cases(cases: dict[str, tuple[int, RunConfig]], out: Path, *, jobs: int | None,
                     quiet: bool, smoke: bool = False, executor=None,
-                    timeline: Timeline | None = None) -> dict[str, dict]:
+                    timeline: Timeline | None = None,
+                    warm_up: Callable[[dict], dict] | None = None) -> dict[str, dict]:
     """The paper's experiment set for every case, {directory prefix ("" or "NAME/"): (seed,
     base configuration)}, on one executor (``run_all``'s): a case's runs go to
     ``out/PREFIXruns/NAME``. A run already there, finished with the configuration planned, is
     reused (``resumed_runs`` counts them); one of another configuration is redone. Returns each
     case's results.json content (without its claims), its wall time the pool's, shared out.
     Interrupted: ``engine.Interrupted`` with the runs saved in ``out``. ``timeline``: the
-    phases "runs" and "evaluation" and each run's timing (``engine.Timeline``)."""
+    phases "runs" and "evaluation" and each run's timing (``engine.Timeline``). ``warm_up``:
+    ``run_all``'s, for what the executor's workers do next."""
     from dataclasses import replace
 
     from experiments.paper import plan
@@ -169,7 +180,8 @@ def reproduce_cases(cases: dict[str, tuple[int, RunConfig]], out: Path, *, jobs:
     try:
         with timeline.phase("runs"):
             results.update(run_all([r for r in named if r.id not in reused], out, executor,
-                                   jobs=jobs, quiet=quiet, timeline=timeline))
+                                   jobs=jobs, quiet=quiet, timeline=timeline,
+                                   warm_up=warm_up))
     except Interrupted:  # saved: every run whose directory is in place (written atomically)
         raise Interrupted(store.count_saved(named), len(named), out) from None
     out_data = {}
@@ -373,8 +385,10 @@ def reproduce(out: str | os.PathLike[str], *, seeds: Sequence[int] = (1,),
 
             executor = stack.enter_context(contextlib.closing(
                 LocalExecutor(jobs, max_tasks_per_child=1000)))
+        from experiments.figures import warm_up  # the figures' workers, ready as runs end
+
         done = reproduce_cases(cases, work, jobs=jobs, quiet=quiet, smoke=smoke,
-                               executor=executor, timeline=timeline)
+                               executor=executor, timeline=timeline, warm_up=warm_up)
         if export is not None:
             with timeline.phase("export"):
                 export_runs(work, quiet=quiet)
