@@ -14,8 +14,10 @@ Then one reproduction (``experiments.reproduce.reproduce`` into a temporary dire
 
 - wall time, physics steps, the limit and the ratio wall / limit;
 - the parent's phases: the runs, the evaluation, the report (results.json, report.md, the
-  figures, drawn on the workers), the finish (manifest, rename), and the time outside them
-  (planning, the work directory, the pool's start and close);
+  figures, drawn on the workers, each worker warmed for them once it had no run left:
+  matplotlib's import paid during the last runs and the evaluation), the finish (manifest,
+  rename), and the time outside them (planning, the work directory, the pool's start and
+  close);
 - the workers' time in the runs phase (worker-seconds): the runs' own timed part (loop and
   derivation; beside it the same steps at the bare time), their set-up (the episode's build,
   the settle, the controller's design), saving and reading back the run's files, and the
