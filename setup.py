@@ -77,11 +77,13 @@ SHARED_HEADERS = ["rover_sim/plugin_config.h"]
 #: headers they share (MANIFEST.in puts all of them in the sdist).
 PLUGIN_SOURCES = ["rover_sim/soil/soil.c", "rover_sim/soil/wheel.c"]
 PLUGIN_HEADERS = ["rover_sim/soil/soil.h", "rover_sim/soil/soil_math.h", *SHARED_HEADERS]
-#: The wheel firmware plugin (rover_sim/firmware): the servo laws of controllers/ in C, built
-#: without fused multiply-adds so that its arithmetic is numpy's operation for operation.
+#: The wheel firmware plugin (rover_sim/firmware): the servo laws of controllers/ in C, and the
+#: operator's loop (operator.c), built without fused multiply-adds or the compiler's built-in
+#: maths, so that its arithmetic is numpy's and Python's math's operation for operation.
 FIRMWARE_SOURCES = ["rover_sim/firmware/firmware.c", "rover_sim/firmware/laws.c",
-                    "rover_sim/firmware/p2os.c"]
-FIRMWARE_HEADERS = ["rover_sim/firmware/firmware.h", *SHARED_HEADERS]
+                    "rover_sim/firmware/p2os.c", "rover_sim/firmware/operator.c"]
+FIRMWARE_HEADERS = ["rover_sim/firmware/firmware.h", "rover_sim/firmware/operator.h",
+                    *SHARED_HEADERS]
 C_FLAGS = ["-O2", "-std=c11", "-Wall", "-Wextra", "-fno-math-errno"]
 
 if sys.platform != "linux":
@@ -96,6 +98,7 @@ setup(
                            libraries=["m"]),
                  Extension("rover_sim.firmware.rover_firmware", FIRMWARE_SOURCES,
                            depends=FIRMWARE_HEADERS,
-                           extra_compile_args=[*C_FLAGS, "-ffp-contract=off"], libraries=["m"])],
+                           extra_compile_args=[*C_FLAGS, "-ffp-contract=off", "-fno-builtin"],
+                           libraries=["m"])],
     cmdclass={"build_ext": BuildPlugin},
 )

@@ -34,6 +34,7 @@ import argparse
 import tempfile
 import time
 import types
+from contextlib import contextmanager
 from pathlib import Path
 
 import mujoco
@@ -157,28 +158,48 @@ def bare_steps_per_second(model_xml: Path, states: list, nsteps: list[int],
     return steps / elapsed
 
 
-def measure(config: RunConfig, repeat: int, tmp: Path, clock=time.perf_counter):
+@contextmanager
+def python_operator(on: bool = True):
+    """Within the block a compiled-firmware run decides in Python (one ``mj_step`` call per
+    decision, each seen by the recorder and the timer) instead of in C
+    (``rover_sim.firmware.operator``): the same trajectory, bit for bit
+    (tests/test_compiled_operator.py)."""
+    original = rover_sim.runner.compiled_operator
+    if on:
+        rover_sim.runner.compiled_operator = lambda episode: False
+    try:
+        yield
+    finally:
+        rover_sim.runner.compiled_operator = original
+
+
+def measure(config: RunConfig, repeat: int, tmp: Path, clock=time.perf_counter,
+            operator: str = "compiled"):
     """``repeat`` pairs of (closed-loop run, bare replay of its recorded mj_step calls), both
     timed by ``clock``: (closed steps/s, bare steps/s, the share of each run's time inside its
-    own mj_step calls, physics steps per run)."""
+    own mj_step calls (NaN where the loop's calls are made in C), physics steps per run).
+    ``operator`` "python" has a compiled-firmware run decide in Python."""
     rover_sim.runner.time = types.SimpleNamespace(perf_counter=clock)  # the run's own timer
     # The recorded run comes first: it also warms the process (lazy imports such as
-    # scipy.signal's in the gyro, caches), which a first timed run would pay.
-    with StateRecorder(len(config.wheels)) as rec:
+    # scipy.signal's in the gyro, caches), which a first timed run would pay. It decides in
+    # Python, so that the recorder sees every mj_step call the timed runs make.
+    with python_operator(), StateRecorder(len(config.wheels)) as rec:
         recorded = simulate(config)
     run_dir = write_run(recorded, tmp / f"run_{config.firmware}")
     closed, bare, shares = [], [], []
     settle_steps = int(round(SETTLE_S / config.timestep_s))
     for i in range(repeat):
-        with StepTimer(clock) as timer:  # the measured run: two clock reads per mj_step added
-            result = simulate(config)
+        with python_operator(operator == "python"), StepTimer(clock) as timer:
+            result = simulate(config)  # the measured run: two clock reads per mj_step added
         steps = result.info["physics_steps"]
         closed.append(steps / result.info["wall_time_s"])
-        shares.append(timer.loop_seconds(settle_steps) / result.info["wall_time_s"])
+        stepped = timer.loop_seconds(settle_steps)
+        shares.append(stepped / result.info["wall_time_s"] if stepped else np.nan)
         bare.append(bare_steps_per_second(run_dir / "model.xml", rec.states, rec.nsteps, clock))
+        share = "n/a (its loop steps in C)" if np.isnan(shares[-1]) else f"{shares[-1]:.3f}"
         print(f"{config.firmware} repeat {i + 1}: closed loop {closed[-1]:7.0f} steps/s, bare "
               f"mj_step {bare[-1]:7.0f} steps/s, ratio {closed[-1] / bare[-1]:.3f}, mj_step's "
-              f"share of the run {shares[-1]:.3f}", flush=True)
+              f"share of the run {share}", flush=True)
     return np.array(closed), np.array(bare), np.array(shares), steps
 
 
@@ -198,6 +219,9 @@ def main() -> None:
                    help="time both on the process's CPU clock (default) or the wall clock")
     p.add_argument("--timestep", type=float, default=None, help="physics step, s (default: the "
                    "run default); a smaller step puts more physics between control periods")
+    p.add_argument("--operator", choices=("compiled", "python"), default="compiled",
+                   help="where a compiled-firmware run's operator decides: in C (the default "
+                   "for skid steering) or in Python between mj_step calls (the loop before)")
     args = p.parse_args()
     summary = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -208,16 +232,19 @@ def main() -> None:
             if args.timestep is not None:
                 config = config.with_overrides({"timestep_s": args.timestep})
             clock = time.process_time if args.clock == "cpu" else time.perf_counter
-            closed, bare, shares, steps = measure(config, args.repeat, Path(tmp), clock)
+            closed, bare, shares, steps = measure(config, args.repeat, Path(tmp), clock,
+                                                  args.operator)
             ratios = closed / bare
+            where = " (operator in Python)" if args.operator == "python" else ""
             summary.append(
                 f"{args.robot} {args.steering} {args.path} {args.speed:g} mm/s {args.controller} "
-                f"firmware {firmware}: {steps} physics steps per run; best closed loop "
+                f"firmware {firmware}{where}: {steps} physics steps per run; best closed loop "
                 f"{closed.max():.0f} steps/s, best bare {bare.max():.0f} steps/s, ratio of bests "
                 f"{closed.max() / bare.max():.3f}, median ratio {np.median(ratios):.3f} (pairs "
                 f"{ratios.min():.3f}-{ratios.max():.3f}; {args.clock} clock; target >= 0.95); "
-                f"inside the run mj_step's share {np.median(shares):.3f} (runs "
-                f"{shares.min():.3f}-{shares.max():.3f})")
+                + (f"inside the run mj_step's share {np.median(shares):.3f} (runs "
+                   f"{shares.min():.3f}-{shares.max():.3f})" if not np.isnan(shares).any()
+                   else "its loop's mj_step calls are made in C (no share)"))
     print("\n".join(summary))
 
 

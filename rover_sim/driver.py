@@ -333,8 +333,9 @@ class Driver:
         self._t_prev = t
         if dt > 0.0:
             dyaw = (yaw - pyaw + math.pi) % (2.0 * math.pi) - math.pi
-            moving = (
-                math.hypot(x - px, y - py) > c.still_speed_m_s * dt
+            dx, dy = x - px, y - py
+            moving = (  # sqrt of the sum, not math.hypot: the compiled operator's arithmetic
+                math.sqrt(dx * dx + dy * dy) > c.still_speed_m_s * dt
                 or abs(dyaw) > c.still_yaw_rate_rad_s * dt
             )
             if moving:

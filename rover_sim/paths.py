@@ -144,16 +144,19 @@ class Path:
         xs, ys = self._xs, self._ys
         last = len(xs) - 1
         i = start = hint if 0 <= hint <= last else min(max(hint, 0), last)
-        d = (xs[i] - px) ** 2 + (ys[i] - py) ** 2
+        ex, ey = xs[i] - px, ys[i] - py
+        d = ex * ex + ey * ey  # x * x: ** 2 is the C library's pow, not always x * x
         while i < last:
-            dn = (xs[i + 1] - px) ** 2 + (ys[i + 1] - py) ** 2
+            ex, ey = xs[i + 1] - px, ys[i + 1] - py
+            dn = ex * ex + ey * ey
             if dn >= d:
                 break
             i += 1
             d = dn
         if i == start:  # (moved ahead, the vertex behind is farther: the climb came from it)
             while i > 0:
-                dn = (xs[i - 1] - px) ** 2 + (ys[i - 1] - py) ** 2
+                ex, ey = xs[i - 1] - px, ys[i - 1] - py
+                dn = ex * ex + ey * ey
                 if dn >= d:
                     break
                 i -= 1

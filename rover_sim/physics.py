@@ -214,6 +214,20 @@ class Physics:
         x, y = self._xy_now.tolist()
         return x, y, self._yaw_unwrapped
 
+    def pose_addresses(self) -> tuple[int, int]:
+        """sensordata addresses of :meth:`pose`'s read-outs: the chassis quaternion (w x y z)
+        and position (the compiled operator's, ``rover_sim.firmware.operator``)."""
+        return self._quat.start, self._pos.start
+
+    @property
+    def yaw_unwrapping(self) -> tuple[float, float]:
+        """:meth:`pose`'s state: the unwrapped yaw and the last wrapped one, rad."""
+        return self._yaw_unwrapped, self._yaw_last
+
+    @yaw_unwrapping.setter
+    def yaw_unwrapping(self, values: tuple[float, float]) -> None:
+        self._yaw_unwrapped, self._yaw_last = (float(v) for v in values)
+
     def to_xml(self) -> str:
         """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""
         return self.spec.to_xml()

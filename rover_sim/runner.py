@@ -9,9 +9,11 @@
    CCC or the firmware's servo) sees only those counts; MuJoCo advances ``nstep`` physics steps
    (in servo cycles: ``Episode.wheel_servo``); one copy of every sensor reading is stored.
    Nothing else runs in the loop. With ``RunConfig.firmware = "compiled"`` the encoders and the
-   wheel controller run inside ``mj_step`` (``rover_sim.firmware``): the loop is then one
-   ``mj_step`` call per operator decision, and the plugin copies the sensor readings of each
-   control period into the loop's record (the same readings, the same bytes in the log).
+   wheel controller run inside ``mj_step`` (``rover_sim.firmware``), and the plugin copies the
+   sensor readings of each control period into the loop's record (the same readings, the same
+   bytes in the log); a skid-steered run's operator and loop run in C as well
+   (``rover_sim.firmware.operator``: one call a simulated second, the same decisions bit for
+   bit), an Ackermann run's operator decides in Python, one ``mj_step`` call per decision.
 3. ``derive``: the log rows (every ``control_steps_per_sample`` periods), the ground truth and the
    gyro's integration of the body rate over each period, from those copies, vectorised: the same
    arithmetic as a per-period step, without the Python cost between physics steps.
@@ -47,6 +49,7 @@ from rover_sim.driver import Driver, DriverState, make_driver
 from rover_sim.episode import SETTLE_S, Episode, StartFrame, rng_for, servo_period_s
 from rover_sim.firmware import FirmwareMode
 from rover_sim.firmware.attach import Firmware
+from rover_sim.firmware.operator import CompiledOperator
 from rover_sim.model import gearbox_friction_nm, wheel_plant
 from rover_sim.paths import make_path
 from rover_sim.robots import Steering
@@ -225,10 +228,43 @@ def run_loop(episode: Episode, controller, start: StartFrame,
 
 def run_loop_compiled(episode: Episode, firmware: Firmware, start: StartFrame,
                       progress: Callable[[float], None] | None) -> Drive:
-    """``run_loop`` with the wheel servo inside ``mj_step`` (``rover_sim.firmware``): one
+    """``run_loop`` with the wheel servo inside ``mj_step`` (``rover_sim.firmware``), the plugin
+    copying each period's snapshot into the record. A skid-steered run hands the operator and
+    the loop to C too (``rover_sim.firmware.operator``): one call a divergence check. An
+    Ackermann run decides in Python (its kinematics are numpy's angle functions): one
     ``mj_step`` call per operator decision (a single period after the driver is done, as the
-    per-period loop runs), the plugin copying each period's snapshot into the record."""
+    per-period loop runs)."""
     loop = _Loop(episode, start)
+    if not compiled_operator(episode):
+        return _decide_in_python(episode, firmware, loop, progress)
+    r, b_fw, per_side = skid_kinematics(episode)
+    operator = CompiledOperator(loop.driver, episode.physics, start, firmware.command,
+                                loop.operator_cmd, dt=loop.dt,
+                                operator_every=loop.operator_every,
+                                check_every=loop.check_every, max_control=loop.max_control,
+                                wheel_radius=r, track=b_fw, per_side=per_side)
+    check_every = loop.check_every
+    wall0 = time.perf_counter()
+    k, done = 0, False
+    with firmware.recording(loop.snapshots[1:]):
+        while not done and k < loop.max_control:
+            reached, done = operator.drive(k)
+            if reached // check_every > k // check_every:
+                loop.check(reached // check_every * check_every, progress)
+            k = reached
+    operator.finish()
+    return loop.drive(k, wall0)
+
+
+def compiled_operator(episode: Episode) -> bool:
+    """Whether a compiled-firmware run's operator runs in C: skid steering (the Ackermann
+    kinematics are numpy's arctan2, cos and sin, which C's library does not match bit for
+    bit)."""
+    return episode.config.steering != Steering.ACKERMANN
+
+
+def _decide_in_python(episode: Episode, firmware: Firmware, loop: _Loop,
+                      progress: Callable[[float], None] | None) -> Drive:
     physics, operator_every, check_every = episode.physics, loop.operator_every, loop.check_every
     wall0 = time.perf_counter()
     k, done = 0, False
@@ -241,6 +277,16 @@ def run_loop_compiled(episode: Episode, firmware: Firmware, start: StartFrame,
                 loop.check((k + periods) // check_every * check_every, progress)
             k += periods
     return loop.drive(k, wall0)
+
+
+def skid_kinematics(episode: Episode) -> tuple[float, float, int]:
+    """A skid-steered run's wheel radius and firmware track, m, and its wheels a side
+    (``RunConfig.firmware_track``)."""
+    physics = episode.physics
+    r = physics.geometry.wheel_radius_m
+    b_fw = episode.config.firmware_track(physics.geometry.track_width_m)
+    wheel_rates_from_twist(0.0, 0.0, r, b_fw, physics.robot.per_side)  # checks r and B_fw once
+    return r, b_fw, physics.robot.per_side
 
 
 def wheel_commands(episode: Episode) -> Callable[[float, float, np.ndarray], None]:
@@ -266,8 +312,7 @@ def wheel_commands(episode: Episode) -> Callable[[float, float, np.ndarray], Non
         return ackermann
     if physics.robot.steered:
         physics.steer(np.zeros(len(physics.wheels)))
-    b_fw = config.firmware_track(physics.geometry.track_width_m)
-    wheel_rates_from_twist(0.0, 0.0, r, b_fw, per_side)  # checks r and B_fw once
+    r, b_fw, per_side = skid_kinematics(episode)
     left_wheels, right_wheels = range(per_side), range(per_side, 2 * per_side)
 
     def skid(v: float, omega: float, rates: np.ndarray) -> None:

@@ -14,6 +14,10 @@
 - :mod:`rover_sim.firmware.attach`: adding the plugin to an ``MjSpec`` for a run's controller,
   and :class:`~rover_sim.firmware.attach.Firmware`, the host's view of it (the command, the
   record, the stall counts).
+- ``operator.c`` (``operator.h``) in the same library, not part of the plugin: the operator of
+  ``rover_sim.driver`` and ``rover_sim.runner``'s loop around it, which call ``mj_step``
+  themselves between decisions; :mod:`rover_sim.firmware.operator` is the host's side. A
+  saved ``model.xml`` does not need it (its firmware keeps the last command).
 
 The numpy controllers of ``controllers/`` stay the reference (and what ``RoverEnv`` users
 replace); ``RunConfig.firmware`` chooses which one a run uses.
