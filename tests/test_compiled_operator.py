@@ -8,6 +8,7 @@
 - A whole compiled-firmware run with the loop in C gives the Python loop's log, truth, series
   and run.json exactly.
 - The C operator's float modulo is Python's, signs of zeros included.
+- A divergence inside the C loop ends the run in the Python loop's PhysicsError.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from rover_sim.firmware import register
 from rover_sim.firmware.operator import CompiledOperator
 from rover_sim.model import wheel_plant
 from rover_sim.paths import make_path
+from rover_sim.physics import PhysicsError
 
 #: The Driver attributes the C state mirrors (Joystick's after the follower's).
 FOLLOWER = ("state", "overshot", "settled", "_hint", "_t0", "_t_prev", "_v_prev", "_pose_prev",
@@ -141,3 +143,18 @@ def test_float_modulo_is_pythons(x, divisor):
     py_mod = register().rover_operator_py_mod
     py_mod.restype, py_mod.argtypes = ctypes.c_double, [ctypes.c_double, ctypes.c_double]
     assert repr(py_mod(x, divisor)) == repr(x % divisor)
+
+
+def test_divergence_inside_the_c_loop_is_a_physics_error(monkeypatch):
+    """MuJoCo's warning, raised inside an mj_step that C calls, reaches the Python handler and
+    the run ends in one PhysicsError, as the Python loop's does."""
+    drive = CompiledOperator.drive
+
+    def spoiled(self, k):
+        if k > 300:
+            self._data.qvel[:] = np.nan
+        return drive(self, k)
+
+    monkeypatch.setattr(CompiledOperator, "drive", spoiled)
+    with pytest.raises(PhysicsError, match="mjWARN_BADQVEL"):
+        runner.simulate(_config({"path": "straight", "speed_mm_s": 500}))
