@@ -83,6 +83,13 @@ FIRMWARE_SOURCES = ["rover_sim/firmware/firmware.c", "rover_sim/firmware/laws.c"
                     "rover_sim/firmware/p2os.c"]
 FIRMWARE_HEADERS = ["rover_sim/firmware/firmware.h", *SHARED_HEADERS]
 C_FLAGS = ["-O2", "-std=c11", "-Wall", "-Wextra", "-fno-math-errno"]
+#: The CSV tables' writer (rover_sim/tables): C++17's std::to_chars, which libstdc++ has from
+#: GCC 11. Optional: a build without it leaves rover_sim.run_files.write_csv to Python's
+#: formatting, to the same bytes. Linked as needed, so that the libmujoco BuildPlugin links every
+#: library to stays out of it (it uses nothing of MuJoCo's and loads without it).
+TABLES = Extension("rover_sim.tables.rover_tables", ["rover_sim/tables/rows.cc"],
+                   extra_compile_args=["-O2", "-std=c++17", "-Wall", "-Wextra"],
+                   extra_link_args=["-Wl,--as-needed"], optional=True)
 
 if sys.platform != "linux":
     raise RuntimeError("the plugins are built for Linux (gcc, libmujoco.so)")
@@ -96,6 +103,7 @@ setup(
                            libraries=["m"]),
                  Extension("rover_sim.firmware.rover_firmware", FIRMWARE_SOURCES,
                            depends=FIRMWARE_HEADERS,
-                           extra_compile_args=[*C_FLAGS, "-ffp-contract=off"], libraries=["m"])],
+                           extra_compile_args=[*C_FLAGS, "-ffp-contract=off"], libraries=["m"]),
+                 TABLES],
     cmdclass={"build_ext": BuildPlugin},
 )

@@ -32,6 +32,7 @@ from rover_sim.errors import (
     OutputNotOursError,
     OutputNotWritableError,
 )
+from rover_sim.tables import format_rows
 
 #: The Pioneer's log and truth columns; ``log_columns``/``truth_columns`` give any run's.
 LOG_COLUMNS = ("t", "lf", "lb", "rf", "rb", "gyro_z")
@@ -99,13 +100,28 @@ def check_recording(path: Path, *, force: bool) -> None:
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray], formats: dict[str, str]) -> None:
-    """The columns as a CSV table, each value in its column's %-format (default ``%.9g``): one
-    format per row (a cell's text is the same as formatted alone, at half the cost)."""
+    """The columns as a CSV table, each value in its column's %-format (default ``%.9g``),
+    formatted by ``rover_sim.tables`` (compiled) or, where it cannot, by Python: the same text."""
+    _write_table(path, columns, formats)
+
+
+def _write_table(path: Path, columns: dict[str, np.ndarray], formats: dict[str, str], *,
+                 read_back: bool = False) -> tuple[str, np.ndarray | None]:
+    """``write_csv``; returns (the rows' text, with ``read_back`` and the compiled writer the
+    table as a reader parses that text: rows x columns of float64, else None)."""
     names = list(columns)
-    row = ",".join(formats.get(name, "%.9g") for name in names)
-    values = [columns[name].tolist() for name in names]
-    lines = [",".join(names), *(row % cells for cells in zip(*values, strict=True))]
-    Path(path).write_text("\n".join(lines) + "\n")
+    cells = [formats.get(name, "%.9g") for name in names]
+    compiled = format_rows([columns[name] for name in names], cells, read_back=read_back)
+    if compiled is not None:
+        body, parsed = compiled
+        data = np.column_stack(parsed) if parsed else None
+    else:  # one format per row: a cell's text is the same as formatted alone, at half the cost
+        row = ",".join(cells)
+        values = [columns[name].tolist() for name in names]
+        body = "".join(f"{row % cells}\n" for cells in zip(*values, strict=True))
+        data = None
+    Path(path).write_text(",".join(names) + "\n" + body)
+    return body, data
 
 
 def write_run(result, out: Path, *, force: bool = False, extra_files: dict | None = None) -> Path:
@@ -113,24 +129,55 @@ def write_run(result, out: Path, *, force: bool = False, extra_files: dict | Non
 
     ``extra_files``: name -> callable(path) writing more files into the run (e.g. a recording).
     """
+    _write_run(result, Path(out), force=force, extra_files=extra_files)
+    return Path(out)
+
+
+def save_run(result, out: Path) -> dict:
+    """``write_run(result, out)``; returns what was written, for ``read_saved``."""
+    return _write_run(result, Path(out), read_back=True)
+
+
+def read_saved(out: Path, written: dict) -> dict:
+    """What ``read_run(out, series=False)`` reads from the files ``save_run`` wrote (``written``
+    is its answer), taken from the text written instead and checked the same way (the same
+    ValueError): a reproduction's worker returns a run as a resumed reproduction reads it,
+    without reading it and parsing its numbers a second time."""
     out = Path(out)
+    info = _read_info(out / "run.json", written["run.json"])
+    tables = {}
+    for name in ("log.csv", "truth.csv"):
+        columns, body, data = written[name]
+        header = ",".join(columns).strip().split(",")  # as read_csv reads the header line
+        tables[name] = _table(out / name, header, body, counts=name == "log.csv", data=data)
+    return _checked_run(out, info, tables["log.csv"], tables["truth.csv"])
+
+
+def _write_run(result, out: Path, *, force: bool = False, extra_files: dict | None = None,
+               read_back: bool = False) -> dict:
+    """``write_run``; returns {"run.json": its text, "log.csv", "truth.csv": (header, body,
+    parsed table or None)}, the tables parsed only with ``read_back`` (``_write_table``)."""
     check_out_dir(out, force=force)
+    written = {}
     with atomic_directory(out) as tmp:
         columns = log_columns(result.log)
         count_fmt = {w: "%d" for w in columns if w[0] in "lr" and w != "t"}
-        write_csv(tmp / "log.csv", {k: result.log[k] for k in columns},
-                  {"t": "%.4f", "gyro_z": "%.9e", **count_fmt})
+        written["log.csv"] = (columns, *_write_table(
+            tmp / "log.csv", {k: result.log[k] for k in columns},
+            {"t": "%.4f", "gyro_z": "%.9e", **count_fmt}, read_back=read_back))
         # Angles at full precision, so that the counts can be recomputed from the file exactly.
         columns = truth_columns(result.truth)
         angle_fmt = {k: "%.17g" for k in columns if k.startswith("angle_")}
-        write_csv(tmp / "truth.csv", {k: result.truth[k] for k in columns},
-                  {"t": "%.4f", **angle_fmt})
+        written["truth.csv"] = (columns, *_write_table(
+            tmp / "truth.csv", {k: result.truth[k] for k in columns},
+            {"t": "%.4f", **angle_fmt}, read_back=read_back))
         write_csv(tmp / SERIES_FILE, {"t": result.log["t"], **result.series}, {"t": "%.4f"})
         (tmp / "model.xml").write_text(result.model_xml)
-        (tmp / "run.json").write_text(json.dumps(result.info, indent=2, sort_keys=True) + "\n")
+        written["run.json"] = json.dumps(result.info, indent=2, sort_keys=True) + "\n"
+        (tmp / "run.json").write_text(written["run.json"])
         for name, writer in (extra_files or {}).items():
             writer(tmp / name)
-    return out
+    return written
 
 
 #: run.json's numbers that reading a run needs (``runner.describe`` writes them): each positive.
@@ -153,14 +200,22 @@ def read_csv(path: Path, *, counts: bool = True) -> dict[str, np.ndarray]:
         raise ValueError(f"{path}: no such file") from None
     except OSError as exc:
         raise ValueError(f"{path} cannot be read ({exc.strerror or exc})") from None
+    return _table(path, header, body, counts=counts)
+
+
+def _table(path: Path, header: list[str], body: str, *, counts: bool,
+           data: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """``read_csv``'s columns of a table's ``header`` and ``body`` (its rows' text), parsed
+    (``data``: already parsed, rows x columns) and checked."""
     if not body.strip():
         raise ValueError(f"{path} has no data rows")
     if not body.endswith("\n"):
         raise ValueError(f"{path} is cut short: its last line has no line end")
-    try:
-        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
-    except ValueError as exc:
-        raise ValueError(_table_error(path, body, len(header), exc)) from None
+    if data is None:
+        try:
+            data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+        except ValueError as exc:
+            raise ValueError(_table_error(path, body, len(header), exc)) from None
     if data.shape[1] != len(header):
         raise ValueError(f"{path}: {data.shape[1]} values per row under {len(header)} column "
                          "names")
@@ -206,28 +261,31 @@ def read_run(run_dir: Path, *, series: bool = True) -> dict:
     for name in ("log.csv", "truth.csv"):
         if not (run_dir / name).is_file():
             raise ValueError(f"{run_dir} has no {name}: not a complete run directory")
-    out = {
-        "info": info,
-        "log": read_csv(run_dir / "log.csv"),
-        "truth": read_csv(run_dir / "truth.csv", counts=False),
-    }
-    _check_log(run_dir / "log.csv", out["log"], info)
-    truth = out["truth"]
-    missing = [k for k in ("t", "x", "y", "yaw") if k not in truth]
-    if missing:
-        raise ValueError(f"{run_dir / 'truth.csv'} has no column '{missing[0]}'")
-    if len(truth["t"]) != len(out["log"]["t"]):
-        raise ValueError(f"{run_dir / 'truth.csv'} has {len(truth['t'])} rows, log.csv "
-                         f"{len(out['log']['t'])}: one of them is cut short")
+    out = _checked_run(run_dir, info, read_csv(run_dir / "log.csv"),
+                       read_csv(run_dir / "truth.csv", counts=False))
     if series and (run_dir / SERIES_FILE).is_file():
         out["series"] = read_csv(run_dir / SERIES_FILE, counts=False)
     return out
 
 
-def _read_info(path: Path) -> dict:
-    """run.json as a run's record: an object with a 'config' object and ``RUN_NUMBERS``."""
+def _checked_run(run_dir: Path, info: dict, log: dict, truth: dict) -> dict:
+    """{"info", "log", "truth"} of a run read from ``run_dir``, log.csv checked against the
+    log contract, truth.csv for its columns and rows (``read_run``)."""
+    _check_log(run_dir / "log.csv", log, info)
+    missing = [k for k in ("t", "x", "y", "yaw") if k not in truth]
+    if missing:
+        raise ValueError(f"{run_dir / 'truth.csv'} has no column '{missing[0]}'")
+    if len(truth["t"]) != len(log["t"]):
+        raise ValueError(f"{run_dir / 'truth.csv'} has {len(truth['t'])} rows, log.csv "
+                         f"{len(log['t'])}: one of them is cut short")
+    return {"info": info, "log": log, "truth": truth}
+
+
+def _read_info(path: Path, text: str | None = None) -> dict:
+    """run.json (``text``: its text, already read) as a run's record: an object with a
+    'config' object and ``RUN_NUMBERS``."""
     try:
-        info = json.loads(path.read_text(encoding="utf-8"))
+        info = json.loads(path.read_text(encoding="utf-8") if text is None else text)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path} is not valid JSON ({exc})") from None
     if not isinstance(info, dict) or not isinstance(info.get("config", {}), dict):
