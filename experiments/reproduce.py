@@ -75,8 +75,9 @@ PLANNED_KEYS = {"path", "speed_mm_s", "controller", "seed", "robot_seed", "track
 
 def simulate_task(payload: dict) -> dict:
     """Worker: simulate one run, save its directory in the store (``store.RunDirectories``),
-    return what the evaluation needs, read back from the files saved (as a resumed
-    reproduction reads a finished run)."""
+    return what the evaluation needs, as a resumed reproduction reads a finished run from its
+    files (``run_files.read_saved``: from the text written, without reading it back)."""
+    from rover_sim.run_files import read_saved, save_run
     from rover_sim.runner import simulate
 
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -89,10 +90,15 @@ def simulate_task(payload: dict) -> dict:
         return {"name": payload["name"],
                 "error": "MuJoCo warnings: " + ", ".join(result.info["mujoco_warnings"])}
     t1 = time.perf_counter()
-    store = RunDirectories(payload["out"], STORE_WHAT)
-    store.save(payload["name"], result)
+    # saved as store.RunDirectories saves it (run_files.write_run into out/NAME), read back as
+    # store.saved reads it, from the text written (run_files.read_saved)
+    run_dir = Path(payload["out"]) / payload["name"]
+    written = save_run(result, run_dir)
     t2 = time.perf_counter()
-    saved = store.saved(payload["name"])
+    try:
+        saved = read_saved(run_dir, written)
+    except ValueError as exc:  # what a resumed reproduction could not read back
+        return {"name": payload["name"], "error": str(exc)}
     t3 = time.perf_counter()
     # its parts (engine.Timeline): the run's timed part (loop, derivation), the rest of
     # simulate (build, settle: its set-up); cpu_s below the wall time: it waited for a core
@@ -100,7 +106,7 @@ def simulate_task(payload: dict) -> dict:
     timing = {"pid": os.getpid(), "start": t0, "end": t3, "cpu_s": time.process_time() - cpu0,
               "run_s": run_s, "setup_s": t1 - t0 - run_s, "save_s": t2 - t1, "read_s": t3 - t2,
               "physics_steps": result.info["physics_steps"], "path": str(config.path)}
-    return {**saved, "wall_s": t3 - t0, "timing": timing}
+    return {**saved, "name": payload["name"], "wall_s": t3 - t0, "timing": timing}
 
 
 def run_all(runs: list[PlannedRun], out: Path, executor=None, *, jobs: int | None = None,
