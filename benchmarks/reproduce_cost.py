@@ -120,9 +120,11 @@ def report(timeline: Timeline, wall: float, bare: dict[str, float], bare_cpu: di
           f"{idle['tail_wall_s']:.1f} s after the last run started)")
     busy = sum(t["end"] - t["start"] for t in tasks)
     worker_cpu = sum(t["cpu_s"] for t in tasks)
+    files_cpu = sum(t["save_read_cpu_s"] for t in tasks)
     parent_cpu = sum(timeline.phase_cpu_s.values())
     print(f"CPU time (the machine's other load left out): the workers' in their runs "
-          f"{worker_cpu:.1f} s of {busy:.1f} s busy (the rest: waiting for a core), against "
+          f"{worker_cpu:.1f} s of {busy:.1f} s busy (the rest: waiting for a core; saving and "
+          f"reading back {files_cpu:.1f}), against "
           f"their physics at bare CPU {physics_cpu:.1f} s ({physics_cpu / worker_cpu:.2f} of "
           f"bare); the parent's {parent_cpu:.1f} s (" + ", ".join(
               f"{name} {cpu:.1f}" for name, cpu in timeline.phase_cpu_s.items()) + "); CPU "

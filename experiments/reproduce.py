@@ -31,6 +31,7 @@ import numpy as np
 
 from controllers import ControllerName
 from experiments.engine import (
+    CONFIG_FIELDS,
     Interrupted,
     PlannedRun,
     Progress,
@@ -89,7 +90,7 @@ def simulate_task(payload: dict) -> dict:
     if result.info["mujoco_warnings"]:
         return {"name": payload["name"],
                 "error": "MuJoCo warnings: " + ", ".join(result.info["mujoco_warnings"])}
-    t1 = time.perf_counter()
+    t1, cpu1 = time.perf_counter(), time.process_time()
     # saved as store.RunDirectories saves it (run_files.write_run into out/NAME), read back as
     # store.saved reads it, from the text written (run_files.read_saved)
     run_dir = Path(payload["out"]) / payload["name"]
@@ -99,11 +100,12 @@ def simulate_task(payload: dict) -> dict:
         saved = read_saved(run_dir, written)
     except ValueError as exc:  # what a resumed reproduction could not read back
         return {"name": payload["name"], "error": str(exc)}
-    t3 = time.perf_counter()
+    t3, cpu3 = time.perf_counter(), time.process_time()
     # its parts (engine.Timeline): the run's timed part (loop, derivation), the rest of
     # simulate (build, settle: its set-up); cpu_s below the wall time: it waited for a core
     run_s = result.info["wall_time_s"]
-    timing = {"pid": os.getpid(), "start": t0, "end": t3, "cpu_s": time.process_time() - cpu0,
+    timing = {"pid": os.getpid(), "start": t0, "end": t3, "cpu_s": cpu3 - cpu0,
+              "save_read_cpu_s": cpu3 - cpu1,
               "run_s": run_s, "setup_s": t1 - t0 - run_s, "save_s": t2 - t1, "read_s": t3 - t2,
               "physics_steps": result.info["physics_steps"], "path": str(config.path)}
     return {**saved, "name": payload["name"], "wall_s": t3 - t0, "timing": timing}
@@ -111,7 +113,8 @@ def simulate_task(payload: dict) -> dict:
 
 def run_all(runs: list[PlannedRun], out: Path, executor=None, *, jobs: int | None = None,
             quiet: bool = True, timeline: Timeline | None = None,
-            warm_up: Callable[[dict], dict] | None = None) -> dict[str, dict]:
+            warm_up: Callable[[dict], dict] | None = None,
+            on_result: Callable[[str, dict], None] | None = None) -> dict[str, dict]:
     """Simulate every planned run on ``executor`` (``experiments.executors``; None: local worker
     processes, ``jobs`` of them), longest first, each written into ``out/NAME`` as it ends; a
     line per run unless ``quiet``; each run's timing into ``timeline``. Returns name -> what
@@ -120,7 +123,7 @@ def run_all(runs: list[PlannedRun], out: Path, executor=None, *, jobs: int | Non
     ``warm_up`` (a task function, given with ``executor``): sent to each worker that has no run
     left, once per slot of the executor, not waited for: what the workers do next (the
     figures, ``figures.warm_up``) starts from there while the last runs end and the parent
-    evaluates."""
+    evaluates. ``on_result(name, result)``: called with each result as it arrives."""
     from experiments.executors import LocalExecutor
 
     if not runs:
@@ -129,6 +132,8 @@ def run_all(runs: list[PlannedRun], out: Path, executor=None, *, jobs: int | Non
     warming = [warm_up] * (executor.capacity if warm_up is not None and executor else 0)
 
     def report(task: Task, res: dict) -> None:
+        if on_result is not None:
+            on_result(task.key, res)
         if timeline is not None:
             timeline.task(task.key, res.get("timing"))
         if warming and not queue.pending:  # its worker has nothing left to run
@@ -184,18 +189,26 @@ def reproduce_cases(cases: dict[str, tuple[int, RunConfig]], out: Path, *, jobs:
               file=sys.stderr, flush=True)
     reused = set(results)
     timeline = Timeline() if timeline is None else timeline
+    early = EarlyEvaluation({f"{key}runs/{r.id}": (key, r) for key in cases for r in runs[key]})
     try:
+        for name, res in results.items():
+            early.add(name, res)
         with timeline.phase("runs"):
             results.update(run_all([r for r in named if r.id not in reused], out, executor,
                                    jobs=jobs, quiet=quiet, timeline=timeline,
-                                   warm_up=warm_up))
+                                   warm_up=warm_up, on_result=early.add))
     except Interrupted:  # saved: every run whose directory is in place (written atomically)
+        early.close(cancel=True)
         raise Interrupted(store.count_saved(named), len(named), out) from None
+    except BaseException:
+        early.close(cancel=True)
+        raise
     out_data = {}
     with timeline.phase("evaluation"):
+        early.close()
         for key in cases:
             mine = {r.id: results[f"{key}runs/{r.id}"] for r in runs[key]}
-            out_data[key] = evaluate_all(runs[key], mine)
+            out_data[key] = evaluate_all(runs[key], mine, early.done[key])
     wall = (time.perf_counter() - t0) / len(cases)
     for key, (seed, base) in cases.items():
         out_data[key] = {"seed": seed, "robot": robot(base.robot).name,
@@ -206,27 +219,95 @@ def reproduce_cases(cases: dict[str, tuple[int, RunConfig]], out: Path, *, jobs:
     return out_data
 
 
-def evaluate_all(runs: list[PlannedRun], results: dict[str, dict]) -> dict:
+def evaluate_all(runs: list[PlannedRun], results: dict[str, dict],
+                 early: dict[str, dict] | None = None) -> dict:
     """Calibrate per controller, evaluate every run with every rule at every calibration level,
-    assemble results.json (its rows, tables and figure at ``PRIMARY_LEVEL``)."""
+    assemble results.json (its rows, tables and figure at ``PRIMARY_LEVEL``). ``early``:
+    {"calibration": {controller: ...}, "rows": {run id: row}} already made of these results
+    (``EarlyEvaluation``), each the same as made here."""
     failed = [name for name, r in results.items() if "error" in r]
     if failed:
         raise ValueError(f"runs failed: {', '.join(failed)} ({results[failed[0]]['error']})")
+    early = early or {"calibration": {}, "rows": {}}
     cals = {}
     for controller in ControllerName:
-        track = results[f"calibration_{controller}"]
-        straight = results[f"calibration_straight_{controller}"]
-        cals[str(controller)] = calibrations((track["log"], track["info"]),
-                                             (straight["log"], straight["truth"], straight["info"]))
+        cals[str(controller)] = (early["calibration"].get(str(controller))
+                                 or _calibrations(results, controller))
     rows = {"table1": [], "table2": []}
     for run in runs:
         if run.role is Role.EXPERIMENT:
-            rows[run.experiment].append(_row(run, results[run.id], cals))
+            row = early["rows"].get(run.id) or _row(run, results[run.id], cals)
+            rows[run.experiment].append(row)
     geometric = results[f"calibration_{ControllerName.PID}"]["info"]["track_width_m"]
     return {"geometric_track_width_m": geometric, "calibration": cals,
             "calibration_level": str(PRIMARY_LEVEL),
             "table1": rows["table1"], "table2": table2(rows["table2"]),
             "table2_runs": rows["table2"], "fig7": fig7(rows["table2"])}
+
+
+def _calibrations(results: dict[str, dict], controller: ControllerName) -> dict:
+    """The calibrations of ``controller`` from its two calibration runs' results."""
+    track = results[f"calibration_{controller}"]
+    straight = results[f"calibration_straight_{controller}"]
+    return calibrations((track["log"], track["info"]),
+                        (straight["log"], straight["truth"], straight["info"]))
+
+
+class EarlyEvaluation:
+    """``evaluate_all``'s calibrations and rows made while the runs are simulated: a thread of
+    the parent takes each result as it arrives (``add``), calibrates a controller once its two
+    calibration runs are in and evaluates each experiment's run once its controller's
+    calibration is made, while the workers simulate the rest (the parent would otherwise wait);
+    ``done[case]`` after ``close``. Each is a function of the runs' results alone, the same
+    whenever it is made; whatever fails here (a failed run, a calibration or row that raises)
+    is left undone, for ``evaluate_all`` to make or to fail on as it would have.
+
+    ``planned``: {name in the run store: (case prefix, the planned run)}."""
+
+    def __init__(self, planned: dict[str, tuple[str, PlannedRun]]) -> None:
+        import queue
+        import threading
+
+        self.planned = planned
+        self.done = {key: {"calibration": {}, "rows": {}} for key, _ in planned.values()}
+        self._results: dict[str, dict[str, dict]] = {key: {} for key in self.done}
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._cancelled = False
+        self._thread = threading.Thread(target=self._work, name="early evaluation", daemon=True)
+        self._thread.start()
+
+    def add(self, name: str, result: dict) -> None:
+        """Take the result of the run ``name`` (not waiting for its evaluation)."""
+        self._inbox.put((name, result))
+
+    def close(self, *, cancel: bool = False) -> None:
+        """Evaluate what has arrived (``cancel``: leave it), then end the thread."""
+        self._cancelled = cancel
+        self._inbox.put(None)
+        self._thread.join()
+
+    def _work(self) -> None:
+        while (item := self._inbox.get()) is not None:
+            name, result = item
+            if name in self.planned and "error" not in result and not self._cancelled:
+                key, run = self.planned[name]
+                self._results[key][run.id] = result
+                self._advance(key)
+
+    def _advance(self, key: str) -> None:
+        results, done = self._results[key], self.done[key]
+        cals = done["calibration"]
+        for controller in ControllerName:
+            if str(controller) not in cals and {f"calibration_{controller}",
+                                                f"calibration_straight_{controller}"} <= set(
+                                                    results):
+                with contextlib.suppress(Exception):  # evaluate_all's to make, or to fail on
+                    cals[str(controller)] = _calibrations(results, controller)
+        for run in (run for k, run in self.planned.values() if k == key):
+            if (run.role is Role.EXPERIMENT and run.id in results and run.id not in done["rows"]
+                    and run.values[CONFIG_FIELDS.index("controller")] in cals):
+                with contextlib.suppress(Exception):
+                    done["rows"][run.id] = _row(run, results[run.id], cals)
 
 
 def _row(run: PlannedRun, res: dict, cals: dict) -> dict:
