@@ -42,7 +42,19 @@ def adversarial(rng: np.random.Generator, n: int) -> np.ndarray:
                       2.2250738585072014e-308, 1.7976931348623157e308, -1.7976931348623157e308,
                       0.5, 1.5, 2.5, -0.5, 0.125, 0.375, 1e16, 1e17, 9.5, 99.5, 0.05, 0.00005,
                       123456789.5, 1234567895.0, 2.98023223876953125e-08])
-    return np.concatenate([bits, subnormal, ties, scaled, rounded, edges])
+    return np.concatenate([bits, subnormal, ties, scaled, rounded, midpoints(rng, n), edges])
+
+
+def midpoints(rng: np.random.Generator, n: int) -> np.ndarray:
+    """The doubles nearest to decimal midpoints of 1 to 17 significant digits (d...d5 x 10^k)
+    and their neighbours a few ulps away: where a rounding decided from a nearby decimal goes
+    wrong, if it ever does."""
+    digits = rng.integers(1, 18, n)
+    mantissas = [int(rng.integers(10 ** (d - 1), 10**d)) for d in digits]
+    near = np.array([float(f"{m}5e{k}") for m, k in zip(mantissas, rng.integers(-320, 300, n),
+                                                          strict=True)])
+    steps = rng.integers(-3, 4, n)
+    return np.where(np.isfinite(near), near + steps * np.spacing(near), near)
 
 
 def test_the_library_is_built_and_used():
