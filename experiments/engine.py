@@ -14,10 +14,10 @@ write.
   result may release more tasks (a sweep's calibration releases its setting's runs).
   ``Tasks`` is the queue of independent tasks, costliest first (a reproduction's runs).
 - ``execute(queue, executor)``: keeps ``executor.capacity`` tasks in flight (so neither memory
-  nor the executor's queue grows with the number of tasks), hands each result to the queue the
-  moment it arrives (where the store records it), and on an interruption (Ctrl-C, or SIGTERM
-  turned into ``KeyboardInterrupt`` by the command) ends the workers and raises ``Interrupted``
-  with the count of tasks it finished.
+  nor the executor's queue grows with the number of tasks; ``ahead`` more if asked), hands
+  each result to the queue the moment it arrives (where the store records it), and on an
+  interruption (Ctrl-C, or SIGTERM turned into ``KeyboardInterrupt`` by the command) ends
+  the workers and raises ``Interrupted`` with the count of tasks it finished.
 - ``locked(directory)``: an exclusive ``flock`` on the directory itself while a reproduction or
   sweep writes there; a second one into the same directory is refused (``BusyError``).
 - ``Timeline``: where the wall time went: the parent's phases and each task's own timing as its
@@ -173,14 +173,17 @@ class Interrupted(Exception):
         super().__init__(f"stopped: {finished}{of} saved{at}; the same call resumes")
 
 
-def execute(queue: TaskQueue, executor) -> int:
-    """Run every task ``queue`` releases on ``executor``, at most ``executor.capacity`` at once;
-    return how many ended. The executor is the caller's to close."""
+def execute(queue: TaskQueue, executor, *, ahead: int = 0) -> int:
+    """Run every task ``queue`` releases on ``executor``, at most ``executor.capacity`` at once
+    (and ``ahead`` more waiting in the executor's queue, so that a worker that ends a task
+    starts the next at once instead of waiting for this process to take its result and hand
+    it one); return how many ended. The executor is the caller's to close."""
     in_flight: dict[Any, Task] = {}
     finished = 0
     try:
         while True:
-            while len(in_flight) < executor.capacity and (task := queue.next_task()):
+            while (len(in_flight) < executor.capacity + ahead
+                   and (task := queue.next_task())):
                 in_flight[executor.submit(task.fn, task.payload)] = task
             if not in_flight:
                 return finished

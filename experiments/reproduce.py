@@ -148,7 +148,7 @@ def run_all(runs: list[PlannedRun], out: Path, executor=None, *, jobs: int | Non
                    for r in runs), on_result=report)
     with (contextlib.closing(LocalExecutor(jobs, max_tasks_per_child=1000)) if executor is None
           else contextlib.nullcontext(executor)) as executor:
-        execute(queue, executor)
+        execute(queue, executor, ahead=1)  # a worker never waits for its next run
     return queue.results
 
 

@@ -58,6 +58,14 @@ def test_independent_tasks_run_costliest_first_ties_in_order_at_most_capacity_at
     assert queue.results == {f"t{i}": {"key": f"t{i}", "value": 2 * i} for i in range(5)}
 
 
+def test_tasks_ahead_wait_in_the_executor_beyond_its_capacity_in_the_same_order():
+    queue = Tasks(tasks([1.0, 5.0, 3.0, 5.0, 2.0]))
+    executor = FakeExecutor(capacity=2)
+    assert execute(queue, executor, ahead=1) == 5
+    assert executor.submitted == ["t1", "t3", "t2", "t4", "t0"]
+    assert executor.most_in_flight == 3
+
+
 def test_a_result_may_release_more_tasks():
     class Chain:
         """t0 releases t1, which releases t2: one at a time, whatever the capacity."""
