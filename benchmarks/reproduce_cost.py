@@ -6,21 +6,25 @@ step MuJoCo. The bare step time is measured in this process by replaying a repre
 run's own ``mj_step`` calls (``closed_loop.py``'s recorder and bare loop): the seed's two
 calibration runs, at 200 mm/s on the straight and on the winding path (``--smoke``: its 1500
 and 500 mm/s runs), once before the reproduction and once after, the faster of the two taken
-(another process's load can only slow it); each run's steps are charged at its path's figure.
+(another process's load can only slow it; each time the faster of ``REPLAYS`` replays); each
+run's steps are charged at its path's figure.
 Targets (issue 19 item 4): the reproduction within 1.3x of its limit and within 60 s on 2 cores.
 
 Then one reproduction (``experiments.reproduce.reproduce`` into a temporary directory, as
 ``rover-sim reproduce --seed S`` makes it) with its ``engine.Timeline``, printed as:
 
 - wall time, physics steps, the limit and the ratio wall / limit;
-- the parent's phases: the runs, the evaluation, the report (results.json, report.md, the
+- the parent's phases: the runs (the parent evaluating each run as it arrives, once its
+  controller is calibrated: ``reproduce.EarlyEvaluation``), the evaluation (what is left of
+  it), the report (results.json, report.md, the
   figures, drawn on the workers, each worker warmed for them once it had no run left:
   matplotlib's import paid during the last runs and the evaluation), the finish (manifest,
   rename), and the time outside them (planning, the work directory, the pool's start and
   close);
 - the workers' time in the runs phase (worker-seconds): the runs' own timed part (loop and
   derivation; beside it the same steps at the bare time), their set-up (the episode's build,
-  the settle, the controller's design), saving and reading back the run's files, and the
+  the settle, the controller's design), saving the run's files and reading them back (from
+  the text written, ``run_files.read_saved``; its CPU time printed below), and the
   idle worker-seconds: start-up (before every worker first had a run), gaps (a worker between
   runs) and the tail (after the last run started, fewer than ``jobs`` runs left);
 - CPU time, which the machine's other load leaves out (on a shared machine the wall times are
@@ -54,6 +58,8 @@ from rover_sim.runner import simulate  # noqa: E402
 #: quick look: its own fastest runs, one per path).
 REPLAYED = ("calibration_straight_pid", "calibration_pid")
 REPLAYED_SMOKE = ("t1_straight_1500_1", "t1_winding_500_1")
+#: Bare replays of each on each clock, the fastest taken (another process's load only slows).
+REPLAYS = 2
 
 
 def bare_step_s(seed: int, tmp: Path, *, smoke: bool = False
@@ -68,8 +74,9 @@ def bare_step_s(seed: int, tmp: Path, *, smoke: bool = False
             result = simulate(config)
         model_xml = write_run(result, tmp / name) / "model.xml"
         for clock, out in ((time.perf_counter, wall), (time.process_time, cpu)):
-            out[str(config.path)] = 1.0 / bare_steps_per_second(model_xml, rec.states,
-                                                               rec.nsteps, clock)
+            out[str(config.path)] = 1.0 / max(bare_steps_per_second(model_xml, rec.states,
+                                                                   rec.nsteps, clock)
+                                               for _ in range(REPLAYS))
     return wall, cpu
 
 
