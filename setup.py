@@ -101,9 +101,9 @@ setup(
     ext_modules=[Extension("rover_sim.soil.rover_soil", PLUGIN_SOURCES, depends=PLUGIN_HEADERS,
                            extra_compile_args=["-O2", "-std=c11", "-Wall", "-fno-math-errno"],
                            libraries=["m"]),
+                 TABLES,
                  Extension("rover_sim.firmware.rover_firmware", FIRMWARE_SOURCES,
                            depends=FIRMWARE_HEADERS,
-                           extra_compile_args=[*C_FLAGS, "-ffp-contract=off"], libraries=["m"]),
-                 TABLES],
+                           extra_compile_args=[*C_FLAGS, "-ffp-contract=off"], libraries=["m"])],
     cmdclass={"build_ext": BuildPlugin},
 )
