@@ -1,8 +1,9 @@
 """The paper's experiment set run and evaluated: every planned run simulated on an executor
 (local worker processes or Ray, on ``experiments.engine``, as a sweep's runs are), each
-post-processed with every rule, assembled into ``results.json``'s content and written, the
-figures drawn on the same workers (``figures.draw_figures``), each worker warmed for them
-(``figures.warm_up``) once it has no run left, while the last runs end and the parent evaluates.
+post-processed with every rule (by the parent as its result arrives, once its controller's
+calibration runs are in: ``EarlyEvaluation``), assembled into ``results.json``'s content and
+written, the figures drawn on the same workers (``figures.draw_figures``), each worker warmed
+for them (``figures.warm_up``) once it has no run left, while the last runs end.
 
 In one call: ``reproduce(out, seeds=[1])`` writes results.json, report.md and the figures and
 returns the results. The command line, ``cli.reproduce``, is a front end to it; the run lists
