@@ -173,3 +173,13 @@ def test_a_saved_run_that_fails_the_log_contract_is_the_same_error(result, tmp_p
     with pytest.raises(ValueError) as from_files:
         read_run(tmp_path / "saved", series=False)
     assert str(from_text.value) == str(from_files.value)
+
+
+def test_a_library_that_does_not_load_leaves_the_tables_to_python(monkeypatch, tmp_path):
+    broken = tmp_path / "librover_tables.so"
+    broken.write_bytes(b"not a shared library")
+    monkeypatch.setattr(tables, "LIBRARY", broken)
+    monkeypatch.setattr(tables, "_library", False)
+    assert tables.library() is None and tables.format_rows([np.array([0.5])], ["%.9g"]) is None
+    write_csv(tmp_path / "t.csv", {"a": np.array([0.5, -0.0])}, {})
+    assert (tmp_path / "t.csv").read_text() == "a\n0.5\n-0\n"

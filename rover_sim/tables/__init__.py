@@ -7,8 +7,9 @@ library, as the plugins are, but linked to nothing of MuJoCo's) and called throu
 
 :func:`format_rows` answers None for what it does not take: another format, a column that is
 no 1-D numeric array, columns of unequal length, or no library (a build without a C++17
-compiler: the extension is optional). The caller then formats the rows in Python, to the same
-text; tests/test_tables.py holds the two equal on adversarial values and the library built.
+compiler: the extension is optional; or one that does not load). The caller then formats the
+rows in Python, to the same text; tests/test_tables.py holds the two equal on adversarial
+values and the library built.
 """
 
 from __future__ import annotations
@@ -32,12 +33,16 @@ _library: ctypes.CDLL | None | bool = False  # False: not looked for yet; None: 
 
 
 def library() -> ctypes.CDLL | None:
-    """The compiled formatter (loaded once), or None if it is not built."""
+    """The compiled formatter (loaded once), or None if it is not built or does not load here
+    (another machine's build: the Python formatter writes the same text)."""
     global _library
     if _library is False:
         _library = None
-        if LIBRARY.is_file():
-            lib = ctypes.CDLL(str(LIBRARY))
+        try:
+            lib = ctypes.CDLL(str(LIBRARY)) if LIBRARY.is_file() else None
+        except OSError:
+            lib = None
+        if lib is not None:
             fn = lib.rover_tables_format
             fn.restype = ctypes.c_long
             fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_char_p,
