@@ -111,8 +111,8 @@ class PlannedRun:
 def path_length_m(name: str) -> float:
     """The length of the path ``name``, m: the paper's two at their lengths by construction
     (``rover_sim.paths``: the straight one to the End Point, the winding one solved to its
-    length), any other built. Building the winding path imports scipy.optimize (~0.9 s), which
-    a scheduler would otherwise spend before its first run, both cores idle."""
+    length), any other built (the parent's scheduling then builds no path, nor imports what
+    building one needs, before its first run)."""
     from rover_sim.paths import END_POINT_M, WINDING_LENGTH_M, PathName, make_path
 
     nominal = {PathName.STRAIGHT: END_POINT_M[0], PathName.WINDING: WINDING_LENGTH_M}

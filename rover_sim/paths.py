@@ -294,11 +294,69 @@ def winding_path(length_m: float = WINDING_LENGTH_M) -> Path:
         raise ValueError(
             f"length_m={length_m} needs a lateral excursion above {WINDING_MAX_ABS_Y_M} m"
         )
-    from scipy.optimize import brentq  # lazily: importing scipy.optimize costs ~0.5 s
-
-    amplitude = brentq(excess, 0.0, WINDING_MAX_ABS_Y_M, xtol=1e-12)
+    amplitude = brent_root(excess, 0.0, WINDING_MAX_ABS_Y_M, xtol=1e-12)
     fine = np.stack([x, amplitude * unit], axis=1)
     return Path("winding", _resample_uniform(fine, VERTEX_SPACING_M))
+
+
+#: brent_root's default relative tolerance: four machine epsilons (scipy.optimize.brentq's).
+BRENT_RTOL = 4.0 * 2.220446049250313e-16
+
+
+def brent_root(f: Callable[[float], float], a: float, b: float, *, xtol: float,
+               rtol: float = BRENT_RTOL, maxiter: int = 100) -> float:
+    """A root of ``f`` in [a, b] (f(a), f(b) of opposite signs, else ValueError) by Brent's
+    method (R. P. Brent, Algorithms for Minimization without Derivatives, 1973, ch. 4): inverse
+    quadratic extrapolation or secant steps while they shrink the bracket fast enough, else
+    bisection, to within xtol + rtol |x|. Step for step the variant of
+    ``scipy.optimize.brentq`` (its iterates, so its root, bit for bit; a test holds them
+    equal), without importing scipy.optimize (0.4-0.5 s in every worker process)."""
+    x_prev, x_cur = float(a), float(b)
+    f_prev, f_cur = f(x_prev), f(x_cur)
+    if f_prev * f_cur > 0.0:
+        raise ValueError("brent_root: f(a) and f(b) must have opposite signs")
+    if f_prev == 0.0:
+        return x_prev
+    if f_cur == 0.0:
+        return x_cur
+    x_blk = f_blk = s_prev = s_cur = 0.0
+    for _ in range(maxiter):
+        if f_prev != 0.0 and f_cur != 0.0 and (
+                math.copysign(1.0, f_prev) != math.copysign(1.0, f_cur)):
+            x_blk, f_blk = x_prev, f_prev  # the bracket's other end
+            s_prev = s_cur = x_cur - x_prev
+        if abs(f_blk) < abs(f_cur):  # keep the best estimate in x_cur
+            x_prev, x_cur, x_blk = x_cur, x_blk, x_cur
+            f_prev, f_cur, f_blk = f_cur, f_blk, f_cur
+        delta = (xtol + rtol * abs(x_cur)) / 2
+        s_bis = (x_blk - x_cur) / 2
+        if f_cur == 0.0 or abs(s_bis) < delta:
+            return x_cur
+        s_prev, s_cur = _brent_step(x_prev, x_cur, x_blk, f_prev, f_cur, f_blk, s_prev,
+                                    s_cur, s_bis, delta)
+        x_prev, f_prev = x_cur, f_cur
+        x_cur += s_cur if abs(s_cur) > delta else (delta if s_bis > 0 else -delta)
+        f_cur = f(x_cur)
+    raise ValueError(f"brent_root: no convergence in {maxiter} iterations")
+
+
+def _brent_step(x_prev: float, x_cur: float, x_blk: float, f_prev: float, f_cur: float,
+                f_blk: float, s_prev: float, s_cur: float, s_bis: float,
+                delta: float) -> tuple[float, float]:
+    """brent_root's next (previous step, step): the interpolated step if short enough, else
+    the bisection."""
+    if abs(s_prev) > delta and abs(f_cur) < abs(f_prev):
+        if x_prev == x_blk:  # secant
+            s_try = -f_cur * (x_cur - x_prev) / (f_cur - f_prev)
+        else:  # inverse quadratic
+            d_prev = (f_prev - f_cur) / (x_prev - x_cur)
+            d_blk = (f_blk - f_cur) / (x_blk - x_cur)
+            s_try = -f_cur * (f_blk * d_blk - f_prev * d_prev) / (d_blk * d_prev
+                                                                  * (f_blk - f_prev))
+        bound = 3 * abs(s_bis) - delta
+        if 2 * abs(s_try) < (abs(s_prev) if abs(s_prev) < bound else bound):
+            return s_cur, s_try
+    return s_bis, s_bis
 
 
 class PathName(StrEnum):
