@@ -2,12 +2,16 @@
 
 The physics limit of a reproduction is every run's physics steps times the bare ``mj_step`` time
 of a step, over the workers: what the reproduction would take if the workers did nothing but
-step MuJoCo. The bare step time is measured in this process by replaying a representative
-run's own ``mj_step`` calls (``closed_loop.py``'s recorder and bare loop): the seed's two
+step MuJoCo. The bare step time is measured in this process by replaying runs' own ``mj_step``
+calls (``closed_loop.py``'s recorder and bare loop). By default (``--replay every``) every
+run of the plan is replayed after the reproduction, once on each clock, and each run's steps
+are charged at its own figure: a step's cost differs from run to run (the straight path at
+1500 mm/s costs about a fifth more a step than at 200 mm/s; the winding path half as much
+again as the straight one). ``--replay representative`` (quicker) replays only the seed's two
 calibration runs, at 200 mm/s on the straight and on the winding path (``--smoke``: its 1500
 and 500 mm/s runs), once before the reproduction and once after, the faster of the two taken
-(another process's load can only slow it; each time the faster of ``REPLAYS`` replays); each
-run's steps are charged at its path's figure.
+(another process's load can only slow it; each time the faster of ``REPLAYS`` replays), and
+charges each run's steps at its path's figure.
 Targets (issue 19 item 4): the reproduction within 1.3x of its limit and within 60 s on 2 cores.
 
 Then one reproduction (``experiments.reproduce.reproduce`` into a temporary directory, as
@@ -33,6 +37,7 @@ Then one reproduction (``experiments.reproduce.reproduce`` into a temporary dire
 - the time from a run's end in its worker to its result in the parent (pickling).
 
     python benchmarks/reproduce_cost.py [--seed 1] [--jobs 2] [--smoke]
+                                        [--replay every|representative]
 """
 
 from __future__ import annotations
@@ -46,37 +51,44 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a plain checkout
 
-from closed_loop import StateRecorder, bare_steps_per_second  # noqa: E402
+# Nothing heavy is imported at the top: the spawned workers import this script again (as
+# ``__mp_main__``), and their start-up should be the command's (whose script imports nothing
+# heavy either), not MuJoCo's viewer libraries or matplotlib as well.
 
-from experiments.engine import Timeline  # noqa: E402
-from experiments.paper import plan  # noqa: E402
-from experiments.reproduce import base_config, reproduce  # noqa: E402
-from rover_sim.run_files import write_run  # noqa: E402
-from rover_sim.runner import simulate  # noqa: E402
-
-#: The runs whose mj_step calls are replayed bare: one per path, at 200 mm/s (the smoke's
-#: quick look: its own fastest runs, one per path).
+#: The runs whose mj_step calls are replayed bare with ``--replay representative``: one per
+#: path, at 200 mm/s (the smoke's quick look: its own fastest runs, one per path).
 REPLAYED = ("calibration_straight_pid", "calibration_pid")
 REPLAYED_SMOKE = ("t1_straight_1500_1", "t1_winding_500_1")
 #: Bare replays of each on each clock, the fastest taken (another process's load only slows).
 REPLAYS = 2
 
 
-def bare_step_s(seed: int, tmp: Path, *, smoke: bool = False
+def bare_step_s(seed: int, tmp: Path, *, smoke: bool = False, every: bool = False
                 ) -> tuple[dict[str, float], dict[str, float]]:
-    """({path: bare mj_step wall time per physics step, s}, {path: its CPU time, s}), from the
-    seed's runs ``REPLAYED`` (each replayed twice: on the wall clock, on the CPU clock)."""
+    """({key: bare mj_step wall time per physics step, s}, {key: its CPU time, s}): with
+    ``every``, of each planned run by its id (its own ``mj_step`` calls replayed once on each
+    clock), else of the seed's runs ``REPLAYED`` by their path (each replayed ``REPLAYS``
+    times on each clock, the fastest taken)."""
+    from closed_loop import StateRecorder, bare_steps_per_second, python_operator
+
+    from experiments.paper import plan
+    from experiments.reproduce import base_config
+    from rover_sim.run_files import write_run
+    from rover_sim.runner import simulate
+
     runs = {r.id: r for r in plan(seed, base_config({}), smoke=smoke)}
+    names = list(runs) if every else (REPLAYED_SMOKE if smoke else REPLAYED)
     wall, cpu = {}, {}
-    for name in REPLAYED_SMOKE if smoke else REPLAYED:
+    for name in names:
         config = runs[name].run_config
-        with StateRecorder(len(config.wheels)) as rec:
+        with python_operator(), StateRecorder(len(config.wheels)) as rec:  # every call seen
             result = simulate(config)
         model_xml = write_run(result, tmp / name) / "model.xml"
+        key = name if every else str(config.path)
         for clock, out in ((time.perf_counter, wall), (time.process_time, cpu)):
-            out[str(config.path)] = 1.0 / max(bare_steps_per_second(model_xml, rec.states,
-                                                                   rec.nsteps, clock)
-                                               for _ in range(REPLAYS))
+            out[key] = 1.0 / max(bare_steps_per_second(model_xml, rec.states, rec.nsteps,
+                                                       clock)
+                                 for _ in range(1 if every else REPLAYS))
     return wall, cpu
 
 
@@ -99,12 +111,22 @@ def under_busy(tasks: list[dict], start: float, end: float, jobs: int) -> dict[s
     return idle
 
 
-def report(timeline: Timeline, wall: float, bare: dict[str, float], bare_cpu: dict[str, float],
+def _run_id(task_key: str) -> str:
+    """A timeline task's run id (its key is the run's path in the work directory)."""
+    return task_key.rsplit("/", 1)[-1]
+
+
+def report(timeline, wall: float, bare: dict[str, float], bare_cpu: dict[str, float],
            jobs: int) -> None:
+    """Print the figures of one reproduction (``engine.Timeline``), its runs' steps charged at
+    ``bare`` (``bare_cpu``) per step, by run id or else by path."""
     tasks = list(timeline.tasks.values())
+    keys = [_run_id(key) if _run_id(key) in bare else t["path"]
+            for key, t in timeline.tasks.items()]
     steps = sum(t["physics_steps"] for t in tasks)
-    physics = sum(t["physics_steps"] * bare[t["path"]] for t in tasks)  # worker-seconds
-    physics_cpu = sum(t["physics_steps"] * bare_cpu[t["path"]] for t in tasks)
+    charged = list(zip(keys, tasks, strict=True))
+    physics = sum(t["physics_steps"] * bare[k] for k, t in charged)  # worker-seconds
+    physics_cpu = sum(t["physics_steps"] * bare_cpu[k] for k, t in charged)
     limit = physics / jobs
     phases = {name: end - start for name, (start, end) in timeline.phases.items()}
     r0, r1 = timeline.phases["runs"]
@@ -150,17 +172,35 @@ def main() -> None:
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: every core)")
     p.add_argument("--smoke", action="store_true", help="the smoke plan (8 runs): a quick look")
+    p.add_argument("--replay", choices=("every", "representative"), default="every",
+                   help="the limit from every run's own bare replay (default; after the "
+                   "reproduction, about twice its CPU time), or from two representative runs "
+                   "per path, before and after")
     args = p.parse_args()
+    from experiments.engine import Timeline
+    from experiments.reproduce import reproduce
+
+    every = args.replay == "every"
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        before, cpu_before = bare_step_s(args.seed, Path(tmp) / "before", smoke=args.smoke)
+        if not every:
+            before, cpu_before = bare_step_s(args.seed, Path(tmp) / "before", smoke=args.smoke)
         timeline = Timeline()
         t0 = time.perf_counter()
         reproduce(Path(tmp) / "reproduction", seeds=[args.seed], smoke=args.smoke,
                   jobs=args.jobs, timeline=timeline)
         wall = time.perf_counter() - t0
-        after, cpu_after = bare_step_s(args.seed, Path(tmp) / "after", smoke=args.smoke)
+        after, cpu_after = bare_step_s(args.seed, Path(tmp) / "after", smoke=args.smoke,
+                                       every=every)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if every:
+        steps = {_run_id(k): t["physics_steps"] for k, t in timeline.tasks.items()}
+        mean = sum(after[k] * n for k, n in steps.items()) / sum(steps.values())
+        print(f"bare mj_step per step, every run's own replay after the reproduction: "
+              f"{1e6 * min(after.values()):.1f}-{1e6 * max(after.values()):.1f} us, "
+              f"step-weighted mean {1e6 * mean:.1f} us")
+        report(timeline, wall, after, cpu_after, args.jobs)
+        return
     for when, bare in (("before", before), ("after", after)):
         print(f"bare mj_step per step {when} the reproduction: "
               + ", ".join(f"{path} {1e6 * s:.1f} us" for path, s in bare.items()))
