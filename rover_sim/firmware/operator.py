@@ -113,8 +113,10 @@ class CompiledOperator:
         op.nstep = physics.nstep
         op.wheel_radius, op.track, op.per_side = wheel_radius, track, per_side
         op.n = len(command)
-        if not (command.flags.c_contiguous and operator_cmd.flags.c_contiguous):
-            raise ValueError("the command and operator_cmd must be C-contiguous float64")
+        if not all(a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable
+                   for a in (command, operator_cmd)) or operator_cmd.shape[1:] != command.shape:
+            raise ValueError("the command (n,) and operator_cmd (rows, n) must be writeable "
+                             "C-contiguous float64 arrays")
         op.command, op.operator_cmd = _pointer(command), _pointer(operator_cmd)
         op.operator_rows = operator_cmd.shape[0]
 
