@@ -214,6 +214,12 @@ class Physics:
         x, y = self._xy_now.tolist()
         return x, y, self._yaw_unwrapped
 
+    @property
+    def steer_ctrl(self) -> np.ndarray | None:
+        """(n,) live view of the steering servos' ctrl, rad (what :meth:`steer` writes; None
+        without steered wheels): the compiled operator's."""
+        return self._steer
+
     def pose_addresses(self) -> tuple[int, int]:
         """sensordata addresses of :meth:`pose`'s read-outs: the chassis quaternion (w x y z)
         and position (the compiled operator's, ``rover_sim.firmware.operator``)."""

@@ -11,9 +11,10 @@
    Nothing else runs in the loop. With ``RunConfig.firmware = "compiled"`` the encoders and the
    wheel controller run inside ``mj_step`` (``rover_sim.firmware``), and the plugin copies the
    sensor readings of each control period into the loop's record (the same readings, the same
-   bytes in the log); a skid-steered run's operator and loop run in C as well
+   bytes in the log); the operator and the loop run in C as well
    (``rover_sim.firmware.operator``: one call a simulated second, the same decisions bit for
-   bit), an Ackermann run's operator decides in Python, one ``mj_step`` call per decision.
+   bit; an Ackermann run only where numpy's angle functions are the C library's, else its
+   operator decides in Python, one ``mj_step`` call per decision).
 3. ``derive``: the log rows (every ``control_steps_per_sample`` periods), the ground truth and the
    gyro's integration of the body rate over each period, from those copies, vectorised: the same
    arithmetic as a per-period step, without the Python cost between physics steps.
@@ -49,7 +50,7 @@ from rover_sim.driver import Driver, DriverState, make_driver
 from rover_sim.episode import SETTLE_S, Episode, StartFrame, rng_for, servo_period_s
 from rover_sim.firmware import FirmwareMode
 from rover_sim.firmware.attach import Firmware
-from rover_sim.firmware.operator import CompiledOperator
+from rover_sim.firmware.operator import CompiledOperator, numpy_angles_are_libm
 from rover_sim.model import gearbox_friction_nm, wheel_plant
 from rover_sim.paths import make_path
 from rover_sim.robots import Steering
@@ -229,20 +230,25 @@ def run_loop(episode: Episode, controller, start: StartFrame,
 def run_loop_compiled(episode: Episode, firmware: Firmware, start: StartFrame,
                       progress: Callable[[float], None] | None) -> Drive:
     """``run_loop`` with the wheel servo inside ``mj_step`` (``rover_sim.firmware``), the plugin
-    copying each period's snapshot into the record. A skid-steered run hands the operator and
-    the loop to C too (``rover_sim.firmware.operator``): one call a divergence check. An
-    Ackermann run decides in Python (its kinematics are numpy's angle functions): one
-    ``mj_step`` call per operator decision (a single period after the driver is done, as the
-    per-period loop runs)."""
+    copying each period's snapshot into the record; the operator and the loop in C too
+    (``rover_sim.firmware.operator``: one call a divergence check), or, where
+    ``compiled_operator`` says no, deciding in Python: one ``mj_step`` call per operator
+    decision (a single period after the driver is done, as the per-period loop runs)."""
     loop = _Loop(episode, start)
     if not compiled_operator(episode):
         return _decide_in_python(episode, firmware, loop, progress)
-    r, b_fw, per_side = skid_kinematics(episode)
-    operator = CompiledOperator(loop.driver, episode.physics, start, firmware.command,
+    physics = episode.physics
+    if episode.config.steering == Steering.ACKERMANN:
+        kinematics = {"wheel_radius": physics.geometry.wheel_radius_m,
+                      "wheel_xy": physics.geometry.wheel_xy, "steer": physics.steer_ctrl}
+    else:
+        r, b_fw, per_side = skid_kinematics(episode)
+        kinematics = {"wheel_radius": r, "track": b_fw, "per_side": per_side}
+    operator = CompiledOperator(loop.driver, physics, start, firmware.command,
                                 loop.operator_cmd, dt=loop.dt,
                                 operator_every=loop.operator_every,
                                 check_every=loop.check_every, max_control=loop.max_control,
-                                wheel_radius=r, track=b_fw, per_side=per_side)
+                                **kinematics)
     check_every = loop.check_every
     wall0 = time.perf_counter()
     k, done = 0, False
@@ -257,10 +263,11 @@ def run_loop_compiled(episode: Episode, firmware: Firmware, start: StartFrame,
 
 
 def compiled_operator(episode: Episode) -> bool:
-    """Whether a compiled-firmware run's operator runs in C: skid steering (the Ackermann
-    kinematics are numpy's arctan2, cos and sin, which C's library does not match bit for
-    bit)."""
-    return episode.config.steering != Steering.ACKERMANN
+    """Whether a compiled-firmware run's operator runs in C: skid steering, and Ackermann
+    steering where numpy's arctan2, cos and sin (controllers.AckermannKinematics') give the C
+    library's bits (``numpy_angles_are_libm``), so that either loop gives the same bytes."""
+    return (episode.config.steering != Steering.ACKERMANN
+            or numpy_angles_are_libm(len(episode.physics.wheels)))
 
 
 def _decide_in_python(episode: Episode, firmware: Firmware, loop: _Loop,

@@ -1,12 +1,13 @@
 """The compiled operator (rover_sim/firmware/operator.c, issue 19 item 4) against the Python one.
 
-- Decision for decision on the poses of a run, the C operator's wheel rates, done flag and
-  driver state equal rover_sim.driver's bit for bit: the follower and the joystick, the straight
-  and the winding path, four and six wheels, runs that end at the End Point, by timeout and
-  lost; afterwards the joystick's corrections and its operator stream are where the Python left
-  them.
+- Decision for decision on the poses of a run, the C operator's wheel rates, steering
+  angles, done flag and driver state equal rover_sim.driver's bit for bit: the follower and the
+  joystick, the straight and the winding path, four and six wheels, skid and Ackermann
+  steering, runs that end at the End Point, by timeout and lost; afterwards the joystick's
+  corrections and its operator stream are where the Python left them.
 - A whole compiled-firmware run with the loop in C gives the Python loop's log, truth, series
-  and run.json exactly.
+  and run.json exactly; an Ackermann run decides in C only where numpy's angle functions are
+  the C library's.
 - The C operator's float modulo is Python's, signs of zeros included.
 - A divergence inside the C loop ends the run in the Python loop's PhysicsError.
 """
@@ -24,7 +25,7 @@ from rover_sim.config import RunConfig
 from rover_sim.driver import DriverState, Joystick, make_driver
 from rover_sim.episode import Episode, rng_for
 from rover_sim.firmware import register
-from rover_sim.firmware.operator import CompiledOperator
+from rover_sim.firmware.operator import CompiledOperator, numpy_angles_are_libm
 from rover_sim.model import wheel_plant
 from rover_sim.paths import make_path
 from rover_sim.physics import PhysicsError
@@ -45,6 +46,9 @@ CASES = {  # name: (RunConfig overrides, the status the run ends in)
                   DriverState.TIMED_OUT),
     "lost": ({"path": "winding", "speed_mm_s": 300, "driver": {"max_path_error_m": 0.002}},
              DriverState.LOST),
+    "ackermann_joystick": ({"path": "winding", "speed_mm_s": 300, "robot": "rocker-bogie",
+                            "steering": "ackermann", "driver": {"mode": "joystick"}},
+                           DriverState.DONE),
 }
 
 
@@ -74,18 +78,26 @@ def lockstep(config: RunConfig) -> tuple[object, int]:
     loop = runner._Loop(episode, start)
     twin = make_driver(make_path(config.path), config.speed_mm_s / 1000.0, config.driver,
                        rng=rng_for(episode.seed, "operator"))
-    command, rows = np.zeros(len(config.wheels)), np.zeros_like(loop.operator_cmd)
-    r, track, per_side = runner.skid_kinematics(episode)
-    compiled = CompiledOperator(twin, episode.physics, start, command, rows, dt=loop.dt,
+    n, physics = len(config.wheels), episode.physics
+    command, rows, steer = np.zeros(n), np.zeros_like(loop.operator_cmd), np.zeros(n)
+    if config.steering == "ackermann":  # the twin's steering angles into its own array
+        kinematics = {"wheel_radius": physics.geometry.wheel_radius_m,
+                      "wheel_xy": physics.geometry.wheel_xy, "steer": steer}
+    else:
+        r, track, per_side = runner.skid_kinematics(episode)
+        kinematics = {"wheel_radius": r, "track": track, "per_side": per_side}
+    compiled = CompiledOperator(twin, physics, start, command, rows, dt=loop.dt,
                                 operator_every=loop.operator_every,
                                 check_every=loop.check_every, max_control=loop.max_control,
-                                wheel_radius=r, track=track, per_side=per_side)
-    physics, k, done, decisions = episode.physics, 0, False, 0
+                                **kinematics)
+    k, done, decisions = 0, False, 0
     while not done:
         done_c = compiled.decide(k)  # first: Python's pose() moves the physics' unwrapping
         rates, done = loop.decide(k)
         assert done_c == done and _bits(rows[k // loop.operator_every]) == _bits(rates), k
         assert _bits(command) == _bits(rates)
+        if config.steering == "ackermann":
+            assert _bits(steer) == _bits(physics.steer_ctrl), k
         _same_state(loop.driver, compiled.finish())
         firmware.command[:] = rates
         periods = 1 if done else min(loop.operator_every, loop.max_control - k)
@@ -113,7 +125,7 @@ def _run(config: RunConfig, in_c: bool, monkeypatch) -> runner.RunResult:
         return runner.simulate(config)
 
 
-@pytest.mark.parametrize("name", ["winding_joystick", "six_wheels_ccc"])
+@pytest.mark.parametrize("name", ["winding_joystick", "six_wheels_ccc", "ackermann_joystick"])
 def test_run_in_c_gives_the_python_loops_files(name, monkeypatch):
     config = _config(CASES[name][0])
     assert runner.compiled_operator(Episode.build(config))
@@ -129,9 +141,17 @@ def test_run_in_c_gives_the_python_loops_files(name, monkeypatch):
     assert in_c.model_xml == in_python.model_xml
 
 
-def test_ackermann_runs_decide_in_python():
-    config = _config({"robot": "rocker-bogie", "steering": "ackermann"})
-    assert not runner.compiled_operator(Episode.build(config))
+def test_ackermann_runs_in_c_where_numpys_angles_are_the_c_librarys(monkeypatch):
+    """An Ackermann run decides in C where numpy's angle functions give the C library's bits
+    (as here: the lockstep case above depends on it), else in Python; either gives the same
+    run."""
+    config = _config(CASES["ackermann_joystick"][0])
+    episode = Episode.build(config)
+    assert numpy_angles_are_libm(len(config.wheels))
+    assert runner.compiled_operator(episode)
+    monkeypatch.setattr(runner, "numpy_angles_are_libm", lambda n: False)
+    assert not runner.compiled_operator(episode)
+    assert runner.compiled_operator(Episode.build(_config(CASES["six_wheels_ccc"][0])))
 
 
 @pytest.mark.parametrize("x", [5.0, -5.0, 0.0, -0.0, 2 * math.pi, -2 * math.pi, 1e-300,

@@ -13,6 +13,7 @@
 
 #define OP_PI 3.141592653589793        // math.pi
 #define OP_TWO_PI (2.0 * 3.141592653589793)  // 2.0 * math.pi
+#define OP_MAX_WHEELS 8                     // firmware.h's FW_MAX_WHEELS
 
 // Python's float %: the remainder with the divisor's sign (CPython's float_rem)
 static double py_mod(double x, double y) {
@@ -275,8 +276,33 @@ static void relative_pose(Operator* op, const mjData* d, double* p) {
   p[2] = op->yaw_unwrapped - op->yaw0;
 }
 
+// controllers.AckermannKinematics: each wheel steered along its contact point's velocity
+// (atan2, folded into [-pi/2, pi/2] once any angle lies outside) and turned at its speed
+// along that heading; the angles into the steering servos' ctrl
+static void ackermann(Operator* op, double v, double omega, double* rates) {
+  double vx[OP_MAX_WHEELS], vy[OP_MAX_WHEELS], delta[OP_MAX_WHEELS];
+  int n = op->n, fold = 0;
+  for (int j = 0; j < n; j++) {
+    vx[j] = v - omega * op->wheel_y[j];
+    vy[j] = omega * op->wheel_x[j];
+    delta[j] = atan2(vy[j], vx[j]);
+  }
+  for (int j = 0; j < n && !fold; j++) {
+    fold = !(-OP_PI / 2 <= delta[j] && delta[j] <= OP_PI / 2);  // NaN folds too
+  }
+  if (fold) {
+    for (int j = 0; j < n; j++) if (delta[j] > OP_PI / 2) delta[j] -= OP_PI;
+    for (int j = 0; j < n; j++) if (delta[j] < -OP_PI / 2) delta[j] += OP_PI;
+  }
+  for (int j = 0; j < n; j++) {
+    rates[j] = (vx[j] * cos(delta[j]) + vy[j] * sin(delta[j])) / op->wheel_radius;
+    op->steer[j] = delta[j];
+  }
+}
+
 // _Loop.decide at control period k: the decision's wheel rates (skid steering,
-// controllers.side_rates_from_twist) into its operator_cmd row and the firmware's command
+// controllers.side_rates_from_twist; or ackermann) into its operator_cmd row and the
+// firmware's command
 static int decide(Operator* op, const mjData* d, int k) {
   double p[3], twist[2];
   relative_pose(op, d, p);
@@ -284,11 +310,15 @@ static int decide(Operator* op, const mjData* d, int k) {
   int done = op->joystick ? joystick(op, p[0], p[1], p[2], t, twist)
                           : follow(op, p[0], p[1], p[2], t, twist);
   double v = twist[0], omega = twist[1];
-  double left = (v - omega * op->track / 2.0) / op->wheel_radius;
-  double right = (v + omega * op->track / 2.0) / op->wheel_radius;
   int row = k / op->operator_every;
   double* rates = op->operator_cmd + (size_t)(row < op->operator_rows ? row : 0) * op->n;
-  for (int j = 0; j < op->n; j++) rates[j] = j < op->per_side ? left : right;
+  if (op->ackermann) {
+    ackermann(op, v, omega, rates);
+  } else {
+    double left = (v - omega * op->track / 2.0) / op->wheel_radius;
+    double right = (v + omega * op->track / 2.0) / op->wheel_radius;
+    for (int j = 0; j < op->n; j++) rates[j] = j < op->per_side ? left : right;
+  }
   memcpy(op->command, rates, sizeof(double) * op->n);
   return done;
 }

@@ -5,9 +5,10 @@
 // and rover_sim.runner's loop around it, in their arithmetic: every decision reads the pose as
 // rover_sim.physics.Physics.pose does, takes it into the start frame
 // (rover_sim.episode.StartFrame.relative), decides as Driver.command (Joystick.command) does,
-// turns the twist into the sides' wheel rates (controllers.side_rates_from_twist), writes them
-// into the firmware's command and the host's operator_cmd row, and steps MuJoCo to the next
-// decision. tests/test_compiled_operator.py holds it to the Python, decision for decision, bit
+// turns the twist into wheel rates (skid steering: controllers.side_rates_from_twist;
+// Ackermann: controllers.AckermannKinematics, its steering angles into the servos' ctrl),
+// writes them into the firmware's command and the host's operator_cmd row, and steps MuJoCo to
+// the next decision. tests/test_compiled_operator.py holds it to the Python, decision for decision, bit
 // for bit; rover_sim/firmware/operator.py is the host's side (and the twin of this struct).
 #ifndef ROVER_SIM_OPERATOR_H_
 #define ROVER_SIM_OPERATOR_H_
@@ -52,6 +53,11 @@ typedef struct {
   double* command;       // the firmware's command slots (n,), in plugin_state
   double* operator_cmd;  // the host's (rows, n): one row a decision
   int operator_rows;
+  // Ackermann steering (ackermann 1): the wheels' contact points in the body frame (n,) each,
+  // m, and the steering servos' ctrl slots (n,), written with the rates
+  int ackermann;
+  const double *wheel_x, *wheel_y;
+  double* steer;
 } Operator;
 
 #endif  // ROVER_SIM_OPERATOR_H_

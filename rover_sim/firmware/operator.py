@@ -1,7 +1,7 @@
 """The operator's loop in C: ``operator.c`` (see ``operator.h``), the host's side of it.
 
-For a skid-steered run with the compiled firmware, ``rover_sim.runner`` hands its whole closed
-loop to the firmware library: :class:`CompiledOperator` copies the run's driver
+For a run with the compiled firmware, ``rover_sim.runner`` hands its whole closed loop to the
+firmware library (an Ackermann run where ``numpy_angles_are_libm``): :class:`CompiledOperator` copies the run's driver
 (``rover_sim.driver.Driver`` or ``Joystick``, its constants and state), the start frame, the
 path and the loop's sizes into the C struct, and :meth:`CompiledOperator.drive` runs the
 decisions and the ``mj_step`` calls between them in C until the next divergence check (one
@@ -16,6 +16,8 @@ order the Python draws them one at a time (numpy gives the same values either wa
 from __future__ import annotations
 
 import ctypes
+import math
+from functools import cache
 
 import numpy as np
 
@@ -54,11 +56,46 @@ class OperatorStruct(ctypes.Structure):
         ("operator_every", _I), ("nstep", _I), ("check_every", _I), ("max_control", _I),
         ("wheel_radius", _D), ("track", _D), ("n", _I), ("per_side", _I),
         ("command", _P), ("operator_cmd", _P), ("operator_rows", _I),
+        ("ackermann", _I), ("wheel_x", _P), ("wheel_y", _P), ("steer", _P),
     ]
+
+
+#: The wheels the C operator holds at most (firmware.h's FW_MAX_WHEELS).
+MAX_WHEELS = 8
 
 
 def _pointer(a: np.ndarray):
     return a.ctypes.data_as(_P)
+
+
+@cache
+def _library():
+    """The firmware library, its operator's signatures set, checked against the twin."""
+    lib = register()
+    lib.rover_operator_drive.argtypes = [ctypes.c_void_p, ctypes.c_void_p,
+                                         ctypes.POINTER(OperatorStruct), _I, ctypes.POINTER(_I)]
+    lib.rover_operator_decide.argtypes = [ctypes.c_void_p, ctypes.POINTER(OperatorStruct), _I]
+    if lib.rover_operator_size() != ctypes.sizeof(OperatorStruct):
+        raise ImportError("the firmware library's operator differs from its host's twin: "
+                          "rebuild it (pip install -e .)")
+    return lib
+
+
+@cache
+def numpy_angles_are_libm(n: int) -> bool:
+    """Whether numpy's arctan2, cos and sin on (n,) arrays, as controllers.AckermannKinematics
+    calls them, give the C library's bits on this machine (what Python's math and the C
+    operator call). numpy may use its own vectorised routines on some processors; then an
+    Ackermann run decides in Python, so that either loop gives the same bytes."""
+    rng = np.random.default_rng(0)
+    for _ in range(256):
+        vy, vx = rng.uniform(-2.0, 2.0, (2, n))
+        delta = np.arctan2(vy, vx)
+        cos, sin = np.cos(delta).tolist(), np.sin(delta).tolist()
+        for j, d in enumerate(delta.tolist()):
+            if (d, cos[j], sin[j]) != (math.atan2(vy[j], vx[j]), math.cos(d), math.sin(d)):
+                return False
+    return True
 
 
 class CompiledOperator:
@@ -71,34 +108,24 @@ class CompiledOperator:
       command: the firmware's command slots (``Firmware.command``).
       operator_cmd: the loop's (rows, n) record of the decisions' wheel rates.
       loop: dt (control period, s), operator_every, check_every, max_control;
-      kinematics: wheel radius and firmware track, m, and wheels a side (skid steering).
+      kinematics: wheel radius, m, and either skid steering's firmware track, m, and wheels a
+        side, or Ackermann steering's wheel contact points ``wheel_xy`` (n, 2), m, in the body
+        frame and the steering servos' ctrl ``steer`` (n,).
     """
 
     def __init__(self, driver: Driver, physics, start, command: np.ndarray,
                  operator_cmd: np.ndarray, *, dt: float, operator_every: int,
-                 check_every: int, max_control: int, wheel_radius: float, track: float,
-                 per_side: int):
-        self._lib = lib = register()
-        lib.rover_operator_drive.argtypes = [ctypes.c_void_p, ctypes.c_void_p,
-                                             ctypes.POINTER(OperatorStruct), _I,
-                                             ctypes.POINTER(_I)]
-        lib.rover_operator_decide.argtypes = [ctypes.c_void_p, ctypes.POINTER(OperatorStruct),
-                                              _I]
-        if lib.rover_operator_size() != ctypes.sizeof(OperatorStruct):
-            raise ImportError("the firmware library's operator differs from its host's twin: "
-                              "rebuild it (pip install -e .)")
+                 check_every: int, max_control: int, wheel_radius: float,
+                 track: float = 0.0, per_side: int = 0, wheel_xy: np.ndarray | None = None,
+                 steer: np.ndarray | None = None):
+        self._lib = _library()
         if driver.state is not DriverState.DRIVING or driver._t0 is not None:
             raise ValueError("the compiled operator starts from a driver not yet commanded")
         self.driver, self.physics = driver, physics
         self._model, self._data = physics.model, physics.data
-        path = driver.path
-        # the arrays the struct points into, kept alive with it
-        self._keep = [np.ascontiguousarray(a, dtype=float) for a in
-                      (path.points[:, 0], path.points[:, 1], path.arc_length)]
-        self._command, self._operator_cmd = command, operator_cmd
         op = self.op = OperatorStruct()
-        op.xs, op.ys, op.s = (_pointer(a) for a in self._keep)
-        op.npoints = len(path.arc_length)
+        self._keep: list[np.ndarray] = []  # the arrays the struct points into, kept with it
+        self._set_path(driver.path)
         op.quat_adr, op.pos_adr = physics.pose_addresses()
         op.x0, op.y0, op.yaw0 = start.x, start.y, start.yaw
         op.cos0, op.sin0 = start._cos, start._sin
@@ -112,13 +139,35 @@ class CompiledOperator:
             dt, operator_every, check_every, max_control)
         op.nstep = physics.nstep
         op.wheel_radius, op.track, op.per_side = wheel_radius, track, per_side
-        op.n = len(command)
+        self._set_outputs(command, operator_cmd, wheel_xy, steer)
+
+    def _set_path(self, path) -> None:
+        self._keep += [np.ascontiguousarray(a, dtype=float) for a in
+                       (path.points[:, 0], path.points[:, 1], path.arc_length)]
+        op = self.op
+        op.xs, op.ys, op.s = (_pointer(a) for a in self._keep[-3:])
+        op.npoints = len(path.arc_length)
+
+    def _set_outputs(self, command: np.ndarray, operator_cmd: np.ndarray,
+                     wheel_xy: np.ndarray | None, steer: np.ndarray | None) -> None:
+        """The arrays the decisions are written into (and Ackermann's geometry)."""
+        outputs = (command, operator_cmd) if steer is None else (command, operator_cmd, steer)
         if not all(a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable
-                   for a in (command, operator_cmd)) or operator_cmd.shape[1:] != command.shape:
-            raise ValueError("the command (n,) and operator_cmd (rows, n) must be writeable "
-                             "C-contiguous float64 arrays")
+                   for a in outputs) or operator_cmd.shape[1:] != command.shape or (
+                       steer is not None and steer.shape != command.shape):
+            raise ValueError("the command (n,), operator_cmd (rows, n) and steer (n,) must be "
+                             "writeable C-contiguous float64 arrays")
+        op, n = self.op, len(command)
+        if not 4 <= n <= MAX_WHEELS:
+            raise ValueError(f"the compiled operator drives 4-{MAX_WHEELS} wheels, got {n}")
+        op.n = n
         op.command, op.operator_cmd = _pointer(command), _pointer(operator_cmd)
         op.operator_rows = operator_cmd.shape[0]
+        if steer is not None:
+            xy = np.asarray(wheel_xy, dtype=float)
+            self._keep += [np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), steer]
+            op.ackermann, op.steer = 1, _pointer(steer)
+            op.wheel_x, op.wheel_y = _pointer(self._keep[-3]), _pointer(self._keep[-2])
 
     def _set_follower(self, d: Driver) -> None:
         c, op = d.config, self.op
