@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import sys
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -70,15 +71,17 @@ from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
-import mujoco.rollout
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a plain checkout
 
-from rover_sim.config import RunConfig
-from rover_sim.episode import Episode
-from rover_sim.firmware.attach import Firmware
-from rover_sim.model import wheel_plant
-from rover_sim.runner import _Loop, design_gains
+import mujoco  # noqa: E402
+import mujoco.rollout  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rover_sim.config import RunConfig  # noqa: E402
+from rover_sim.episode import Episode  # noqa: E402
+from rover_sim.firmware.attach import Firmware  # noqa: E402
+from rover_sim.model import wheel_plant  # noqa: E402
+from rover_sim.runner import _Loop, design_gains  # noqa: E402
 
 FULL = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
 #: Where plugin_state starts in an mjSTATE_FULLPHYSICS vector: after time, qpos, qvel, act and

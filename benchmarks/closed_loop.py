@@ -31,25 +31,28 @@ other work, wall-clock pairs vary by a factor of two.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 import types
 from contextlib import contextmanager
 from pathlib import Path
 
-import mujoco
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a plain checkout
 
-import rover_sim.runner
-from rover_sim import load_model
-from rover_sim.config import RunConfig
-from rover_sim.episode import SETTLE_S
-from rover_sim.firmware import FirmwareMode
-from rover_sim.firmware.attach import INSTANCE as FIRMWARE
-from rover_sim.run_files import write_run
-from rover_sim.runner import simulate
-from rover_sim.soil.attach import INSTANCE as SOIL
-from rover_sim.soil.attach import WHEEL_STATES as WHEEL_STATES_EACH
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+import rover_sim.runner  # noqa: E402
+from rover_sim import load_model  # noqa: E402
+from rover_sim.config import RunConfig  # noqa: E402
+from rover_sim.episode import SETTLE_S  # noqa: E402
+from rover_sim.firmware import FirmwareMode  # noqa: E402
+from rover_sim.firmware.attach import INSTANCE as FIRMWARE  # noqa: E402
+from rover_sim.run_files import write_run  # noqa: E402
+from rover_sim.runner import simulate  # noqa: E402
+from rover_sim.soil.attach import INSTANCE as SOIL  # noqa: E402
+from rover_sim.soil.attach import WHEEL_STATES as WHEEL_STATES_EACH  # noqa: E402
 
 STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION) & ~int(mujoco.mjtState.mjSTATE_PLUGIN)
 

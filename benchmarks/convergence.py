@@ -31,15 +31,18 @@ import argparse
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a plain checkout
 
-from experiments.evaluation import FITTED_RULES, evaluate, run_statistics
-from odometry import Rule
-from rover_sim.config import RunConfig, parse_set_options
-from rover_sim.physics import PhysicsError
-from rover_sim.runner import RunStatus, simulate
+import numpy as np  # noqa: E402
+
+from experiments.evaluation import FITTED_RULES, evaluate, run_statistics  # noqa: E402
+from odometry import Rule  # noqa: E402
+from rover_sim.config import RunConfig, parse_set_options  # noqa: E402
+from rover_sim.physics import PhysicsError  # noqa: E402
+from rover_sim.runner import RunStatus, simulate  # noqa: E402
 
 #: The statistics of a run, in print order (the rules' end-point errors follow them).
 STATISTICS = ("S", "over-count %", "one slips, other tracks %")

@@ -13,17 +13,20 @@ yet).
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from cli.view import trajectories_of
-from experiments.evaluation import own_calibration, rule_paths
-from rover_sim.config import RunConfig
-from rover_sim.paths import PathName
-from rover_sim.rerun_log import record_run
-from rover_sim.run_files import write_run
-from rover_sim.runner import simulate
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a plain checkout
+
+from cli.view import trajectories_of  # noqa: E402
+from experiments.evaluation import own_calibration, rule_paths  # noqa: E402
+from rover_sim.config import RunConfig  # noqa: E402
+from rover_sim.paths import PathName  # noqa: E402
+from rover_sim.rerun_log import record_run  # noqa: E402
+from rover_sim.run_files import write_run  # noqa: E402
+from rover_sim.runner import simulate  # noqa: E402
 
 
 def timed(fn) -> tuple[float, object]:

@@ -19,19 +19,22 @@ from the same states.)
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import mujoco
-import numpy as np
-from closed_loop import StateRecorder, restore
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a plain checkout
 
-from rover_sim import load_model
-from rover_sim.config import RunConfig
-from rover_sim.run_files import write_run
-from rover_sim.runner import simulate
-from rover_sim.soil.attach import INSTANCE
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from closed_loop import StateRecorder, restore  # noqa: E402
+
+from rover_sim import load_model  # noqa: E402
+from rover_sim.config import RunConfig  # noqa: E402
+from rover_sim.run_files import write_run  # noqa: E402
+from rover_sim.runner import simulate  # noqa: E402
+from rover_sim.soil.attach import INSTANCE  # noqa: E402
 
 
 def without_soil(model_xml: Path) -> mujoco.MjModel:
