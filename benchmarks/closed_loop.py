@@ -176,18 +176,6 @@ def python_operator(on: bool = True):
         rover_sim.runner.compiled_operator = original
 
 
-def bare_seconds(config: RunConfig, tmp: Path, clock=time.perf_counter) -> tuple[int, float]:
-    """A run's physics steps (the settle's included) and the time of their bare replay: its
-    ``mj_step`` calls recorded (deciding in Python: the same trajectory) and timed alone on
-    its ``model.xml``, as ``measure`` does; ``tmp`` holds the run's files meanwhile."""
-    with python_operator(), StateRecorder(len(config.wheels)) as rec:
-        result = simulate(config)
-    run_dir = write_run(result, tmp / "bare_replay", force=True)
-    steps = sum(rec.nsteps)
-    return steps, steps / bare_steps_per_second(run_dir / "model.xml", rec.states, rec.nsteps,
-                                                clock)
-
-
 def measure(config: RunConfig, repeat: int, tmp: Path, clock=time.perf_counter,
             operator: str = "compiled"):
     """``repeat`` pairs of (closed-loop run, bare replay of its recorded mj_step calls), both
