@@ -1,13 +1,14 @@
 """The operator's loop in C: ``operator.c`` (see ``operator.h``), the host's side of it.
 
 For a run with the compiled firmware, ``rover_sim.runner`` hands its whole closed loop to the
-firmware library (an Ackermann run where ``numpy_angles_are_libm``): :class:`CompiledOperator` copies the run's driver
-(``rover_sim.driver.Driver`` or ``Joystick``, its constants and state), the start frame, the
-path and the loop's sizes into the C struct, and :meth:`CompiledOperator.drive` runs the
-decisions and the ``mj_step`` calls between them in C until the next divergence check (one
-call a simulated second). :meth:`CompiledOperator.finish` writes the final state back into the
-Python driver and ``Physics``' yaw unwrapping, as if the Python loop had run. The Python
-driver stays the reference; ``tests/test_compiled_operator.py`` holds the two equal bit for bit.
+firmware library (an Ackermann run where ``numpy_angles_are_libm``). :class:`CompiledOperator`
+copies the run's driver (``rover_sim.driver.Driver`` or ``Joystick``, its constants and state),
+the start frame, the path and the loop's sizes into the C struct;
+:meth:`CompiledOperator.drive` runs the decisions and the ``mj_step`` calls between them in C
+until the next divergence check (one call a simulated second); :meth:`CompiledOperator.finish`
+writes the final state back into the Python driver and ``Physics``' yaw unwrapping, as if the
+Python loop had run. The Python driver stays the reference; ``tests/test_compiled_operator.py``
+holds the two equal bit for bit.
 
 The joystick's reaction times are the run's operator stream's normals, drawn up front in the
 order the Python draws them one at a time (numpy gives the same values either way).
