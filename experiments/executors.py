@@ -155,6 +155,14 @@ class LocalExecutor:
             process.terminate()
         for process in processes:
             process.join(5.0)
+        # A worker ended while it was writing its result leaves part of a message in the
+        # results pipe, and the pool's manager thread waits for the rest forever (so would
+        # shutdown, and the interpreter's exit: 1 SIGTERM'd study in 40 hung here). With the
+        # workers gone, this process's copy of the pipe's write end is the last one: closed,
+        # the manager reads the end of the pipe, takes the pool as broken and ends.
+        writer = getattr(getattr(self._pool, "_result_queue", None), "_writer", None)
+        if writer is not None and not any(p.is_alive() for p in processes):
+            writer.close()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
