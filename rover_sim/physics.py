@@ -10,6 +10,8 @@ everything else. ``check_divergence`` is the one test of a diverged simulation, 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 
 import mujoco
 import numpy as np
@@ -235,8 +237,15 @@ class Physics:
         self._yaw_unwrapped, self._yaw_last = (float(v) for v in values)
 
     def to_xml(self) -> str:
-        """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``."""
-        return self.spec.to_xml()
+        """The model exactly as run, loadable by ``mujoco.MjModel.from_xml_path``: MuJoCo's XML
+        writer (``mj_saveXML``) on the spec compiled in ``__init__`` (not changed since), through
+        a temporary file. ``MjSpec.to_xml`` gives the same text at 2-2.5x the time: it compiles
+        the spec again and runs the writer twice (``mj_saveXMLString``, once for the size)."""
+        with tempfile.TemporaryDirectory(prefix="rover-sim-model-") as tmp:
+            path = os.path.join(tmp, "model.xml")
+            self.spec.to_file(path)
+            with open(path, encoding="utf-8") as f:
+                return f.read()
 
 
 _atan2, _PI, _TWO_PI = math.atan2, math.pi, 2.0 * math.pi  # pose's, one look-up each

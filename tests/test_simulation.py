@@ -67,6 +67,17 @@ def test_saved_model_reloads_equal():
     assert reloaded.opt.timestep == sim.model.opt.timestep
 
 
+@pytest.mark.parametrize("robot", ["pioneer-at", "rocker-bogie", "husky-class"])
+def test_saved_model_is_mujocos_own_text_after_a_run(robot):
+    """``Physics.to_xml`` (MuJoCo's writer through a file) is ``MjSpec.to_xml``'s text (which
+    compiles the spec again first), after stepping and steering too: the spec compiled at the
+    build is still the model run."""
+    physics = Episode.build(RunConfig(robot=robot), seed=2).physics
+    for _ in range(20):
+        physics.control_step(np.full(len(physics.wheels), 0.5))
+    assert physics.to_xml() == physics.spec.to_xml()
+
+
 # A flat track with a film of sand over the floor: the tyres roll on the floor (friction 0.6), no
 # sinkage (a sunk wheel rolls on a smaller radius) and no slip, so the encoder distance must
 # equal the travelled distance.
