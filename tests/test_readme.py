@@ -2,7 +2,7 @@
 
 The numbers block (between ``<!-- reproduce seed 1`` and ``<!-- /reproduce seed 1 -->``) holds
 Table II per robot and controller and the verdicts of claims 1-5. Checking it means the whole
-seed-1 reproduction of both robots (about 3 minutes on 2 cores): it runs with
+seed-1 reproduction of both robots (about a minute on 2 cores): it runs with
 ROVER_SIM_TEST_FULL=1, as ``.ci/run`` sets, and is skipped otherwise. Claim 6, the cost, is a
 timing: the README states it as measured and no test times it.
 """
@@ -80,7 +80,7 @@ def test_python_example_runs_and_prints_every_rule(tmp_path):
 @pytest.fixture(scope="module")
 def reproduction(tmp_path_factory) -> dict[str, dict]:
     if not FULL:
-        pytest.skip("runs the seed-1 reproduction of both robots (~3 min): set "
+        pytest.skip("runs the seed-1 reproduction of both robots (~1 min): set "
                     "ROVER_SIM_TEST_FULL=1 (.ci/run does)")
     out = tmp_path_factory.mktemp("readme") / "both"
     subprocess.run(["rover-sim", "reproduce", "--seed", "1", "--robot", ",".join(ROBOTS),
