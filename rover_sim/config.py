@@ -223,8 +223,9 @@ class RunConfig:
       controller_integral_ratio: the wheel loop's real (integral) pole as a fraction of its
         bandwidth (alpha of ``controllers.tuning.place_pid_gains``): smaller = less integral action.
       coupling_ratio: CCC coupling loops' bandwidth as a fraction of the wheel loop's.
-      robot_seed: seeds the robot's own spread (gearbox friction per wheel) alone; None = the
-        run's seed. Fixing it keeps one robot across runs, as the paper used one Pioneer.
+      robot_seed: seeds the robot's own spread (gearbox friction, stall torque and tyre radius
+        per wheel) alone; None = the run's seed. Fixing it keeps one robot across runs, as the
+        paper used one Pioneer.
       firmware_track_width_m: the track width the robot's firmware uses to turn a commanded
         twist (v, yaw rate) into wheel speeds; None = the robot's geometric track divided by its
         steering efficiency (``Robot.steering_efficiency``; skid-steer firmware is calibrated for
