@@ -75,6 +75,20 @@ def _seeds(text: str) -> list[int]:
     return seeds
 
 
+def _candidates(data) -> list[dict]:
+    """``data`` if it is a list of {"name": str, "set": {KEY: VALUE}} (the module doc), else a
+    ValueError naming the first entry that is not."""
+    if not isinstance(data, list):
+        raise ValueError(f"a list of {{\"name\": ..., \"set\": {{...}}}}, got a "
+                         f"{type(data).__name__}")
+    for k, cand in enumerate(data):
+        if not (isinstance(cand, dict) and isinstance(cand.get("name"), str)
+                and isinstance(cand.get("set"), dict)):
+            raise ValueError(f"entry {k} is not {{\"name\": str, \"set\": {{KEY: VALUE}}}}: "
+                             f"{json.dumps(cand)[:80]}")
+    return data
+
+
 def main(argv: list[str] | None = None) -> int:
     from experiments.executors import make_executor
 
@@ -88,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--smoke", action="store_true", help="the reproduction's few fast runs")
     args = p.parse_args(argv)
     try:
-        candidates = json.loads(args.candidates.read_text())
+        candidates = _candidates(json.loads(args.candidates.read_text()))
         done = set()
         if args.out.exists():
             for line in args.out.read_text().splitlines():
