@@ -455,3 +455,35 @@ def _state(m, d) -> np.ndarray:
     state = np.empty(mujoco.mj_stateSize(m, kind))
     mujoco.mj_getState(m, d, state, kind)
     return state
+
+
+# A known defect (2026-12-20; README, "Known defects"): on LETE sand (0.3 m deep, stiff: k_phi
+# 5.3 MN/m^(n+2), n 0.79) the standing Pioneer does not settle: its wheels sink 3-5 mm and their
+# loads keep swinging between 0 (a wheel off the sand) and 130-370 N, where they should come to
+# about 65 N each, at 0.25, 1 and 5 ms steps, with or without shear, on a flat track. With the
+# plugin's rut memory left out (a scratch build) it settles at 1 ms (62-67 N) but still chatters
+# at 5 ms (34-96 N); a single wheel of the rig settles on the same sand, ruts and all. So the
+# energy comes from a four-wheel chassis meeting the trench each wheel pressed (the contact arc's
+# sinkage is read at one entry point, which lies on the trench's wall when the sinkage is small),
+# gained at the steps where a wheel makes or breaks contact; and the 5 ms step converged on the
+# paper's track is too coarse for this sand's contact. Loose LLL sand (26 mm of sinkage, the
+# entry point beyond the trench) settles. When both are fixed, strict xfail fails: drop the mark.
+@pytest.mark.parametrize("preset", [
+    "lll-dry-sand",
+    pytest.param("lete-sand", marks=pytest.mark.xfail(
+        strict=True, reason="known defect: the robot keeps bouncing on stiff LETE sand")),
+])
+def test_the_standing_robot_settles_on_deep_sand(preset):
+    config = RunConfig().with_overrides({"footprints_per_m2": 0.0, "roughness_m": 0.0})
+    config = dataclasses.replace(config, soil=SoilConfig(preset=preset))
+    physics = Episode.build(config, seed=0).physics
+    steps = int(round(1.0 / config.timestep_s))
+    physics.advance(2 * steps)  # two seconds to settle
+    rows = np.empty((steps, physics.snapshot_size))
+    for k in range(steps):  # then one second, every step
+        physics.advance(1)
+        rows[k] = physics.snapshot_view
+    loads = physics.decode(rows)["soil_load"]
+    assert loads.sum(axis=1) == pytest.approx(np.full(steps, loads.sum(axis=1).mean()), rel=0.05)
+    assert (loads.max(axis=0) - loads.min(axis=0) < 0.2 * loads.mean(axis=0)).all(), (
+        loads.min(axis=0), loads.max(axis=0))
