@@ -56,7 +56,7 @@ Ctrl-C) ends the workers and says how many runs are saved. While a sweep runs, D
 second sweep into the same DIR is refused.
 
 Size: before anything else the command says how many runs the spec has and roughly how long
-they take (from the path lengths and speeds, at ~0.024 s of computing per simulated second, the
+they take (from the path lengths and speeds, at ~0.008 s of computing per simulated second, the
 development machine's); a spec of more than --max-runs runs (default 10000) is refused unless
 --max-runs is raised. Planning (every grid point built and checked) takes ~0.1 ms a run.
 

@@ -142,7 +142,7 @@ def test_too_many_runs_are_refused_in_one_line_before_anything(tmp_path, capsys)
     assert cli(["sweep", str(spec), "--out", str(out), "--jobs", "2"]) == 2
     err = capsys.readouterr().err
     assert err == (f"rover-sim sweep: error: {spec}: 1000000 runs in 1 physical setting (+2 "
-                   "calibration runs), about 16 days of computing on one core, 8.2 days on 2 "
+                   "calibration runs), about 5.1 days of computing on one core, 2.5 days on 2 "
                    "workers: more than --max-runs 10000; raise --max-runs to run them all\n")
     assert not out.exists()
 

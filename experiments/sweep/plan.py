@@ -253,12 +253,13 @@ def _calibration_runs(cal: dict[str, dict[str, Any]]) -> dict[str, PlannedRun]:
 
 # --- what a sweep will cost, from the spec alone ---------------------------------------------
 
-#: Wall time of a run per simulated second on one core of the development machine, s (a straight
-#: run at 1000 mm/s: 17.2 s simulated in 0.37 s; winding at 200 mm/s: 67.5 s in 1.59 s).
-WALL_PER_SIMULATED_S = 0.024
+#: Wall time of a run per simulated second on one core of the development machine, s: its
+#: simulation and its files, at the 5 ms step (2026-12-20, seed 1, median of 3: a straight run at
+#: 1000 mm/s, 15.9 s simulated in 0.159 s; winding at 200 mm/s, 60.1 s in 0.451 s).
+WALL_PER_SIMULATED_S = 0.008
 #: Simulated time of a run beyond its path's length at its speed (settling, speeding up,
-#: stopping), s: 7.2 and 11.5 s in those two runs.
-EXTRA_SIMULATED_S = 9.0
+#: stopping), s: 5.9 and 4.1 s in those two runs.
+EXTRA_SIMULATED_S = 5.0
 _PATH_LENGTH_M = {PathName.STRAIGHT: 10.0, PathName.WINDING: WINDING_LENGTH_M}
 
 
