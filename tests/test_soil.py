@@ -463,10 +463,10 @@ def _state(m, d) -> np.ndarray:
 # about 65 N each, at 0.25, 1 and 5 ms steps, with or without shear, on a flat track. With the
 # plugin's rut memory left out (a scratch build) it settles at 1 ms (62-67 N) but still chatters
 # at 5 ms (34-96 N); a single wheel of the rig settles on the same sand, ruts and all. So the
-# energy comes from a four-wheel chassis meeting the trench each wheel pressed (the contact arc's
-# sinkage is read at one entry point, which lies on the trench's wall when the sinkage is small),
-# gained at the steps where a wheel makes or breaks contact; and the 5 ms step converged on the
-# paper's track is too coarse for this sand's contact. Loose LLL sand (26 mm of sinkage, the
+# energy comes from a four-wheel chassis rocking in the ruts its wheels pressed, gained at the
+# steps where a wheel makes or breaks contact (a converged entry angle and per-node sinkage from
+# the local surface, tried, did not cure it); and the 5 ms step converged on the paper's track is
+# too coarse for this sand's contact. Loose LLL sand (26 mm of sinkage, the
 # entry point beyond the trench) settles. When both are fixed, strict xfail fails: drop the mark.
 @pytest.mark.parametrize("preset", [
     "lll-dry-sand",
