@@ -460,14 +460,13 @@ def _state(m, d) -> np.ndarray:
 # A known defect (2026-12-20; README, "Known defects"): on LETE sand (0.3 m deep, stiff: k_phi
 # 5.3 MN/m^(n+2), n 0.79) the standing Pioneer does not settle: its wheels sink 3-5 mm and their
 # loads keep swinging between 0 (a wheel off the sand) and 130-370 N, where they should come to
-# about 65 N each, at 0.25, 1 and 5 ms steps, with or without shear, on a flat track. With the
-# plugin's rut memory left out (a scratch build) it settles at 1 ms (62-67 N) but still chatters
-# at 5 ms (34-96 N); a single wheel of the rig settles on the same sand, ruts and all. So the
-# energy comes from a four-wheel chassis rocking in the ruts its wheels pressed, gained at the
-# steps where a wheel makes or breaks contact (a converged entry angle and per-node sinkage from
-# the local surface, tried, did not cure it); and the 5 ms step converged on the paper's track is
-# too coarse for this sand's contact. Loose LLL sand (26 mm of sinkage, the
-# entry point beyond the trench) settles. When both are fixed, strict xfail fails: drop the mark.
+# about 65 N each, at 0.25, 1 and 5 ms steps, with or without shear, on a flat track. The soil's
+# forces pump a rocking wheel: the compaction resistance and the rolling terms weigh the larger
+# of hub and rim speed, and the travel direction switches on a speed (+0.9 J of work per wheel
+# in 3 s, standing, without shear). A trial build that makes both follow the travel direction
+# settles the robot at 1 ms but not at this default 5 ms step, too coarse for this sand's elastic
+# reload. Loose LLL sand (26 mm of sinkage) settles. When it is fixed, strict xfail fails: drop
+# the mark.
 @pytest.mark.parametrize("preset", [
     "lll-dry-sand",
     pytest.param("lete-sand", marks=pytest.mark.xfail(
