@@ -240,6 +240,7 @@ def _start_pass(model, data, travel, heave, v: float, rate: float) -> None:
     adr = int(model.plugin_stateadr[pid])
     data.plugin_state[adr:adr + 2] = 0.0  # the wheel's relaxed slips
     data.plugin_state[adr + 2] = 1.0  # travelling forward
+    data.plugin_state[adr + 5] = 0.0  # none of it backwards
     mujoco.mj_forward(model, data)
 
 

@@ -194,7 +194,8 @@ def test_a_reset_starts_on_fresh_sand(driven):
     grid = driven.rut_grid
     assert grid.read(m, data).max() == 0.0
     wheels = data.plugin_state[:WHEEL_STATES * grid.nwheel].reshape(grid.nwheel, WHEEL_STATES)
-    at_rest = [0.0, 0.0, 1.0, 0.0, 0.0]  # no slip, travelling ahead, no contact, no floor load
+    at_rest = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]  # no slip, travelling ahead, no contact, no floor
+    # load, none of it back
     np.testing.assert_array_equal(wheels, [at_rest] * grid.nwheel)
     assert m.npluginstate == WHEEL_STATES * grid.nwheel + grid.nx * grid.ny
 
@@ -340,7 +341,7 @@ def _plugin_lists() -> dict:
 
 def test_the_plugin_names_its_slots_as_attach_does():
     lists = _plugin_lists()
-    assert lists["states"] == WHEEL_STATE_NAMES and len(WHEEL_STATE_NAMES) == WHEEL_STATES == 5
+    assert lists["states"] == WHEEL_STATE_NAMES and len(WHEEL_STATE_NAMES) == WHEEL_STATES == 6
     assert lists["sensor"] == SENSOR_COLUMNS
 
 

@@ -22,9 +22,11 @@ INSTANCE = "soil"
 #: The plugin state of each wheel, before the rut grid, in the plugin's order (``WHEEL_STATE_SLOTS``
 #: of rover_sim/soil/soil.h; tests/test_soil.py compares the compiled names): the relaxed
 #: longitudinal slip u and lateral slip q, the travel direction (+1 / -1) and the cosine of the
-#: last entry angle (0: no contact) and the normal load the tyre's floor contact carried in its
-#: last step in contact (N; kept only while the floor's breakaway is on).
-WHEEL_STATE_NAMES = ("slip", "lateral_slip", "travel_direction", "entry_cos", "floor_load")
+#: last entry angle (0: no contact), the normal load the tyre's floor contact carried in its
+#: last step in contact (N; kept only while the floor's breakaway is on) and the distance
+#: travelled against the travel direction since it last went along it (m).
+WHEEL_STATE_NAMES = ("slip", "lateral_slip", "travel_direction", "entry_cos", "floor_load",
+                     "reverse_travel")
 WHEEL_STATES = len(WHEEL_STATE_NAMES)
 #: The sensor's columns per wheel, in the plugin's order (``SENSOR_SLOTS`` of soil.h, compared
 #: likewise).

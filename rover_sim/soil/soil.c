@@ -38,8 +38,9 @@
 // initial surface (the model's heightfield); every wheel raises it to the depth its rim reached
 // (less the elastic rebound), and every later wheel reads it. A run starts at z_p = 0.
 //
-// plugin_state: per wheel NSTATE_WHEEL = 5 states (soil.h's WHEEL_STATE_SLOTS: u, q, the travel
-// direction, the cosine of the last entry angle, the floor's load), then the grid's z_p,
+// plugin_state: per wheel NSTATE_WHEEL = 6 states (soil.h's WHEEL_STATE_SLOTS: u, q, the travel
+// direction, the cosine of the last entry angle, the floor's load, the travel back against the
+// direction), then the grid's z_p,
 // row-major along y.
 // sensor (needstage VEL, after the passive call of the same forward pass): per wheel
 //   NSENSOR_WHEEL = 7 columns (soil.h's SENSOR_SLOTS): normal load N, longitudinal force N
@@ -458,7 +459,10 @@ static void soil_advance(const mjModel* m, mjData* d, int instance) {
     }
     if (!o->contact) {  // in the air (or refused): the next contact starts on unsheared sand
       st[ST_SLIP] = st[ST_LATERAL_SLIP] = st[ST_ENTRY_COS] = 0;
-      if (o->refused) st[ST_DIRECTION] = st[ST_DIRECTION] < 0 ? -1.0 : 1.0;  // NaN: forward
+      if (o->refused) {
+        st[ST_DIRECTION] = st[ST_DIRECTION] < 0 ? -1.0 : 1.0;  // NaN: forward
+        st[ST_REVERSE] = 0;
+      }
       refused |= o->refused;
       continue;
     }
@@ -467,9 +471,17 @@ static void soil_advance(const mjModel* m, mjData* d, int instance) {
     st[ST_ENTRY_COS] = o->entry;
     st[ST_SLIP] = relax(st[ST_SLIP], slip_vel, rim_speed, o->chord, dt);
     st[ST_LATERAL_SLIP] = relax(st[ST_LATERAL_SLIP], lat_vel, rim_speed, o->chord, dt);
-    // travel direction: the sign of hub + rim speed, switched only beyond the rolling speed
-    double progress = o->hub_speed + o->rim_speed;
-    if (fabs(progress) > 2 * p->soil.v_roll) st[ST_DIRECTION] = progress > 0 ? 1.0 : -1.0;
+    // travel direction: switched once the wheel has gone back against it (the mean of hub and
+    // rim speed, integrated) by its contact's half-chord, out of the front it pressed; not on a
+    // speed, so that a wheel rocking about standstill keeps its front, whose sinkage and rolling
+    // terms would otherwise jump with each swing and pump the chassis (LETE sand: README)
+    double along = st[ST_DIRECTION] * 0.5 * (o->hub_speed + o->rim_speed);
+    double back = st[ST_REVERSE] - along * dt;
+    st[ST_REVERSE] = back > 0 ? back : 0;
+    if (back > o->chord) {
+      st[ST_DIRECTION] = -st[ST_DIRECTION];
+      st[ST_REVERSE] = 0;
+    }
     press_rut(p, zp, o, 0.5 * p->wheel[w].b);
   }
   if (refused) repair_ruts(zp, p->nx * p->ny);

@@ -18,15 +18,17 @@
 
 // The plugin state of one wheel (NSTATE_WHEEL doubles each, before the rut grid), attach.py's
 // WHEEL_STATE_NAMES: the relaxed longitudinal slip u and lateral slip q (travel frame), the
-// travel direction (+1 / -1), the cosine of the last step's entry angle (0: no contact) and the
+// travel direction (+1 / -1), the cosine of the last step's entry angle (0: no contact), the
 // normal load the tyre's MuJoCo contacts (the floor under the sand) carried in their last step
-// in contact, N (kept only while the floor's breakaway is on: floor_breakaway_ratio > 1, else 0).
+// in contact, N (kept only while the floor's breakaway is on: floor_breakaway_ratio > 1, else 0),
+// and the distance travelled against the travel direction since it last went along it, m.
 #define WHEEL_STATE_SLOTS(X) \
   X(ST_SLIP, "slip")         \
   X(ST_LATERAL_SLIP, "lateral_slip") \
   X(ST_DIRECTION, "travel_direction") \
   X(ST_ENTRY_COS, "entry_cos") \
-  X(ST_FLOOR_LOAD, "floor_load")
+  X(ST_FLOOR_LOAD, "floor_load") \
+  X(ST_REVERSE, "reverse_travel")
 
 // The sensor's columns of one wheel (NSENSOR_WHEEL each), attach.py's SENSOR_COLUMNS: normal
 // load N, longitudinal force N (+ forward), lateral force N (+ wheel's left), soil torque about

@@ -141,7 +141,8 @@ typedef struct {        // a wheel's pose and motion in its travel frame
 typedef struct {        // the contact arc: entry angle, maximum-stress angle, slips, sand
   double cos_f, sin_f, tf, tm;  // theta_f (cosine, sine, rad) and theta_m, rad
   double u, q;                  // relaxed longitudinal and lateral slip (travel frame)
-  double w_roll, comp, zpn;     // rolling weight, compaction degree, plastic sinkage (m)
+  double w_roll, w_comp, comp, zpn;  // rolling weights (shear, compaction), compaction degree,
+                                     // plastic sinkage (m)
 } Arc;
 
 typedef struct {        // the stresses integrated over the arc (before the wheel's r b factors)
@@ -224,8 +225,14 @@ static void contact_arc(const Soil* s, const Frame* f, const double* st, double 
   arc->tf = fatan2_pos(arc->sin_f, arc->cos_f);  // acos(cos_f) to 2e-6 rad
   arc->u = f->dir * st[ST_SLIP];
   arc->q = st[ST_LATERAL_SLIP];
-  double V = fmax(fabs(f->vx), fabs(f->vr));
+  // rolling counts in the travel direction only (hub or rim): a wheel moving against it (rocking
+  // about standstill, or backing out of its front) gets no rolling terms, and the compaction
+  // resistance, a force on the hub, weighs the hub's own progress, so that it never pushes the
+  // hub along its motion (with |v_x| and |omega r| both did: the standing Pioneer on LETE sand
+  // gained 0.9 J per wheel in 3 s from it and kept bouncing; README, "Known defects")
+  double ahead = f->dir * f->vx, V = fmax(fmax(ahead, f->dir * f->vr), 0.0);
   arc->w_roll = 1.0 - 2.0 / (fexp(2.0 * V * s->inv_v_roll) + 1.0);  // tanh(V / v_roll)
+  arc->w_comp = ahead > 0 ? 1.0 - 2.0 / (fexp(2.0 * ahead * s->inv_v_roll) + 1.0) : 0.0;
   double u = arc->u, slip = u >= 0 ? (u < 1 ? u : 1) : u / (1 - u);
   double tm = (s->c1 + s->c2 * slip) * arc->tf;
   arc->tm = tm > 0 ? (tm < arc->tf ? tm : arc->tf) : 0;
@@ -260,7 +267,7 @@ static void integrate_arc(const Plugin* p, const Wheel* wh, const Arc* arc, Stre
       double tx = tmax * shear_fraction(p, jx, s->inv_K, s->inv_Kw, arc->comp);
       double ty = tmax * shear_fraction(p, jy, s->inv_Ky, s->inv_Kwy, arc->comp);
       fz += wt * (sigma * cs + tx * sn);
-      fx += wt * (tx * cs - arc->w_roll * sigma * sn);
+      fx += wt * (tx * cs - arc->w_comp * sigma * sn);
       tq += wt * tx;
       fy += wt * ty;
       double hl = r * (cs - cos_f);  // local sinkage: the height of the side wall
