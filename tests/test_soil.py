@@ -19,6 +19,7 @@ from conftest import rover_sim
 from rover_sim import load_model
 from rover_sim.config import RunConfig
 from rover_sim.episode import Episode
+from rover_sim.runner import simulate
 from rover_sim.soil import LIBRARY
 from rover_sim.soil.attach import (
     SENSOR_COLUMNS,
@@ -456,6 +457,23 @@ def _state(m, d) -> np.ndarray:
     state = np.empty(mujoco.mj_stateSize(m, kind))
     mujoco.mj_getState(m, d, state, kind)
     return state
+
+
+@pytest.mark.parametrize("preset", ["lete-sand", "lll-dry-sand"])
+def test_driving_slowly_over_flat_deep_sand_the_loads_stay_steady(preset):
+    """At 50 mm/s over a flat track of deep sand each wheel carries its share, about 65 N,
+    steadily: no wheel leaves the sand. The soil's rolling terms follow the travel direction,
+    which a wheel leaves only once it has gone back by its contact's half-chord; before
+    (2026-12-20: the larger of hub and rim speed, a direction switched on a speed) they pushed
+    the rocking wheels along their motion, and on LETE sand the robot bounced off the sand
+    from the first second (loads 0-2.8 kN, the chassis jumping 15 cm) and got lost."""
+    config = RunConfig(path="straight", speed_mm_s=50, seed=0).with_overrides(
+        {"footprints_per_m2": 0.0, "roughness_m": 0.0})
+    result = simulate(dataclasses.replace(config, soil=SoilConfig(preset=preset)))
+    assert result.info["status"] == "stopped"
+    loads = np.stack([result.series[f"soil_load_{w}"] for w in ("lf", "lb", "rf", "rb")])
+    steady = loads[:, len(loads[0]) // 10:]  # after the first tenth of the run
+    assert steady.min() > 0.5 * 64.5 and steady.max() < 1.6 * 64.5, (steady.min(), steady.max())
 
 
 # A known defect (2026-12-20; README, "Known defects"): on LETE sand (0.3 m deep, stiff: k_phi
