@@ -5,7 +5,8 @@ on the code before a restructuring (which left them unchanged), taken again when
 became the terramechanics soil model at a 1 ms step, and again when the track was calibrated
 (a 2 cm layer, friction angle 33 deg, 1.5 mm roughness), and again when the soil's slip states
 were relaxed with each step's new velocities (semi-implicit Euler), and again when the floor's
-contact impedance came to start from zero at touch and the step became 5 ms (converged); a
+contact impedance came to start from zero at touch and the step became 5 ms (converged), and
+again when the soil's rolling terms came to follow the travel direction (2026-12-20); a
 change that alters the physics, the sensors, the driver or the file format must say so by
 updating them in its own commit.
 """
@@ -17,8 +18,8 @@ import subprocess
 import sys
 
 PINNED = {
-    "log.csv": "0837b6b149ea06406566a7ea83fadfc5f19dcea318ee4c4a22507b1bcb5d9536",
-    "truth.csv": "369a86c62f9f4ec1288fd57bdd5bcce4d531004e839263c88923676fe682293d",
+    "log.csv": "39afbca6f957c8d2244e38f5480bf7ea503840ec422780b5aa6f93af928f6195",
+    "truth.csv": "b32ec19f4d84022b1c88e0c058f425974f496d9cb50626c19d60ce4de822580e",
 }
 
 
