@@ -19,8 +19,7 @@ The run directory (--out) receives:
 
 Examples:
   rover-sim run --path winding --speed 200 --controller pid --seed 1 --out runs/w200
-  rover-sim run --path straight --speed 50 --soil lete-sand --set gearbox_friction_nm=0.6 --seed 1 --out r
-              (deep LETE sand: the robot bounces more than it should, README "Known defects")
+  rover-sim run --path straight --speed 50 --soil lete-sand --set gearbox_friction_nm=0.6 --out r
   rover-sim run --robot rocker-bogie --steering ackermann --path winding --speed 300 --out rb
   rover-sim run --robot models/husky_class/robot.toml --path straight --speed 500 --out h
 """

@@ -476,20 +476,18 @@ def test_driving_slowly_over_flat_deep_sand_the_loads_stay_steady(preset):
     assert steady.min() > 0.5 * 64.5 and steady.max() < 1.6 * 64.5, (steady.min(), steady.max())
 
 
-# A known defect (2026-12-20; README, "Known defects"): on LETE sand (0.3 m deep, stiff: k_phi
-# 5.3 MN/m^(n+2), n 0.79) the standing Pioneer does not settle: its wheels sink 3-5 mm and their
-# loads keep swinging between 0 (a wheel off the sand) and 130-370 N, where they should come to
-# about 65 N each, at 0.25, 1 and 5 ms steps, with or without shear, on a flat track. The soil's
-# forces pump a rocking wheel: the compaction resistance and the rolling terms weigh the larger
-# of hub and rim speed, and the travel direction switches on a speed (+0.9 J of work per wheel
-# in 3 s, standing, without shear). A trial build that makes both follow the travel direction
-# settles the robot at 1 ms but not at this default 5 ms step, too coarse for this sand's elastic
-# reload. Loose LLL sand (26 mm of sinkage) settles. When it is fixed, strict xfail fails: drop
-# the mark.
+# Open (README, "Known defects"): on LETE sand (0.3 m deep, stiff: k_phi 5.3 MN/m^(n+2), n 0.79)
+# the standing Pioneer does not settle at the 5 ms step: its loads keep swinging between 0 (a
+# wheel off the sand) and about 260 N, where they should come to about 65 N each. At 1 ms it
+# settles (46-83 N on the rough track). The 5 ms step converged on the paper's track, not on
+# this sand, whose elastic reloading (4e7 Pa/m) it resolves poorly. (Before 2026-12-20 it
+# bounced at every step: the rolling terms weighed the larger of hub and rim speed and the
+# travel direction switched on a speed.) Loose LLL sand settles. When it is fixed, strict xfail
+# fails: drop the mark.
 @pytest.mark.parametrize("preset", [
     "lll-dry-sand",
     pytest.param("lete-sand", marks=pytest.mark.xfail(
-        strict=True, reason="known defect: the robot keeps bouncing on stiff LETE sand")),
+        strict=True, reason="open: at 5 ms the standing robot keeps bouncing on LETE sand")),
 ])
 def test_the_standing_robot_settles_on_deep_sand(preset):
     config = RunConfig().with_overrides({"footprints_per_m2": 0.0, "roughness_m": 0.0})
