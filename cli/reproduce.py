@@ -61,7 +61,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from checks import integer
-from cli.run import set_error, set_items
+from cli.run import names, set_error, set_items
 from experiments.reproduce import EXPORTS, cases_of, finish, write_results
 from rover_sim.config import RunConfig, parse_set_options
 from rover_sim.robots import PIONEER_AT, Steering, robot, robot_key
@@ -83,7 +83,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "husky-class, or any robot's file PATH/robot.toml; a list "
                         "(pioneer-at,rocker-bogie) reproduces each into DIR/NAME/ and "
                         "compares them, claim by claim, in DIR/summary.md")
-    p.add_argument("--steering", default=None, choices=list(Steering),
+    p.add_argument("--steering", default=None, choices=names(Steering),
                    help="skid (default: wheels straight, the paper's case) or ackermann (robots "
                         "with steered wheels)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",

@@ -43,20 +43,26 @@ OPTION_PARAMETERS = {"--path": "path", "--speed": "speed_mm_s", "--controller": 
                      "--robot": "robot", "--steering": "steering"}
 
 
+def names(choices) -> list[str]:
+    """An enum's values as plain strings, so that argparse's "invalid choice" line lists them
+    as 'straight', not as <PathName.STRAIGHT: 'straight'>."""
+    return [str(choice) for choice in choices]
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, metavar="ROBOT",
                    help="pioneer-at: the paper's beltless Pioneer AT (default); rocker-bogie: a "
                    "FIDO-class six-wheel rover; husky-class: a 50 kg four-wheel skid-steer; or "
                    "any robot's file PATH/robot.toml (README \"Robot files\")")
-    p.add_argument("--steering", default=None, choices=list(Steering),
+    p.add_argument("--steering", default=None, choices=names(Steering),
                    help="skid: wheels straight, turning by the sides' speed difference (default; "
                    "the paper's case); ackermann: every wheel steered about one centre "
                    "(robots with steered wheels)")
-    p.add_argument("--path", required=True, choices=list(PathName), help="straight (10 m) or "
+    p.add_argument("--path", required=True, choices=names(PathName), help="straight (10 m) or "
                    "winding (~11.2 m zig-zag for 10 m of progress, Figure 6)")
     p.add_argument("--speed", required=True, type=float, metavar="MM_PER_S",
                    help="commanded speed in mm/s, 50-1500 (Table I)")
-    p.add_argument("--controller", default=None, choices=[*ControllerName, P2OS],
+    p.add_argument("--controller", default=None, choices=[*names(ControllerName), P2OS],
                    help="pid: independent per-wheel PID (the paper's conventional controller); "
                    "ccc: cross-coupled control; p2os: the Pioneer's own firmware servo (5 ms "
                    "KP/KV/KI PID, TRANSACC profile, stall monitor; --set trans_kp=...). "

@@ -156,3 +156,24 @@ def test_output_errors_survive_pickling_whole():
         assert type(back) is type(error) and str(back) == str(error)
         assert (back.path, back.reason, back.remedy) == (error.path, error.reason, error.remedy)
         assert back.describe("--out x", "--force") == error.describe("--out x", "--force")
+
+
+def test_an_unknown_choice_lists_the_names_a_user_types():
+    """argparse's "invalid choice" line lists the choices by repr: the enums' (PathName,
+    ControllerName, Steering) once read <PathName.STRAIGHT: 'straight'>."""
+    fast = ["--speed", "100", "--out", "unused"]
+    cases = [
+        (["run", "--path", "curvy", *fast], "argument --path: invalid choice: 'curvy' (choose "
+         "from 'straight', 'winding')"),
+        (["run", "--path", "straight", "--controller", "mpc", *fast], "argument --controller: "
+         "invalid choice: 'mpc' (choose from 'pid', 'ccc', 'p2os')"),
+        (["run", "--path", "straight", "--steering", "tank", *fast], "argument --steering: "
+         "invalid choice: 'tank' (choose from 'skid', 'ackermann')"),
+        (["reproduce", "--steering", "tank"], "argument --steering: invalid choice: 'tank' "
+         "(choose from 'skid', 'ackermann')"),
+    ]
+    for args, words in cases:
+        out = _cli(*args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.strip().splitlines() == [
+            f"rover-sim {args[0]}: error: {words} (see --help)"]
