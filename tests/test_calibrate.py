@@ -385,6 +385,23 @@ def test_a_bad_set_file_is_one_line(tmp_path, content, words):
     assert not (tmp_path / "r").exists() and not (tmp_path / "rp.partial").exists()
 
 
+@pytest.mark.parametrize(("name", "content", "key"), [
+    ("p.json", '{"bekker_n": 1.0, "bekker_n": 1.2}', "bekker_n"),  # json.loads kept the last
+    ("p.json", '{"soil": {"bekker_n": 1.0, "bekker_n": 1.2}}', "bekker_n"),
+    ("p.toml", '"soil.bekker_n" = 1.2\n[soil]\nbekker_n = 1.0\n', "soil.bekker_n"),
+])
+def test_a_set_file_that_gives_a_parameter_twice_is_one_line(tmp_path, name, content, key):
+    """A key given twice is refused as --set refuses it, not the last value silently kept."""
+    path = tmp_path / name
+    path.write_text(content)
+    result = rover_sim("run", "--path", "straight", "--speed", "200", "--out", tmp_path / "r",
+                       "--set-file", path)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim run: error: --set-file {path}: {key} is given twice"]
+    assert not (tmp_path / "r").exists()
+
+
 def test_a_set_file_and_set_of_one_parameter_are_refused(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text("[soil]\nsand_depth_m = 0.025\n")

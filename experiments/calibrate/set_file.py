@@ -35,10 +35,12 @@ def read_set_file(path: str | Path) -> dict[str, Any]:
                          f"{'an empty one' if data == {} else type(data).__name__}")
     flat: dict[str, Any] = {}
     for key, value in data.items():
-        if key in SECTIONS and isinstance(value, dict):
-            flat.update({f"{key}.{k}": v for k, v in value.items()})
-        else:
-            flat[key] = value
+        items = {f"{key}.{k}": v for k, v in value.items()} \
+            if key in SECTIONS and isinstance(value, dict) else {key: value}
+        for name, item in items.items():
+            if name in flat:  # "soil.bekker_n" and [soil] bekker_n
+                raise ValueError(f"{where}: {name} is given twice")
+            flat[name] = item
     seen: dict[str, str] = {}
     for key in flat:
         try:
@@ -55,9 +57,22 @@ def read_set_file(path: str | Path) -> dict[str, Any]:
     return flat
 
 
+class _GivenTwice(Exception):
+    """A JSON object that names a key twice (json.loads would keep the last silently)."""
+
+
+def _unique(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    data: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in data:
+            raise _GivenTwice(key)
+        data[key] = value
+    return data
+
+
 def _parse(text: str, suffix: str, where: str) -> Any:
     def as_json() -> Any:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique)
 
     def as_toml() -> Any:
         return tomllib.loads(text)
@@ -66,6 +81,8 @@ def _parse(text: str, suffix: str, where: str) -> Any:
     for parse in order:
         try:
             return parse()
+        except _GivenTwice as exc:
+            raise ValueError(f"{where}: {exc.args[0]} is given twice") from None
         except (ValueError, tomllib.TOMLDecodeError):
             continue
     kinds = {".json": "JSON", ".toml": "TOML"}.get(suffix, "JSON or TOML")
