@@ -144,6 +144,13 @@ def _read_input(args: argparse.Namespace):
         if given:
             raise ValueError(f"{given[0]}: only with a ROS 2 bag, whose --joint-states names "
                              "the wheels' topic")
+        if os.path.isdir(args.log) and os.path.isfile(os.path.join(args.log, "log.csv")):
+            raise ValueError(f"{args.log} is a run directory: give its log, "
+                             f"{os.path.join(args.log, 'log.csv')}")
+        if os.path.isdir(args.log) and not os.path.isfile(os.path.join(args.log,
+                                                                       "metadata.yaml")):
+            raise ValueError(f"{args.log} is a directory, neither a log (LOG.csv) nor a ROS 2 "
+                             "bag (no metadata.yaml)")
         if _is_bag(args.log):
             raise ValueError(f"{args.log} is a ROS 2 bag: give --joint-states TOPIC, --wheel "
                              "NAME=JOINT per wheel, --imu TOPIC, --counts-per-rev N and "

@@ -215,6 +215,22 @@ def test_odometry_never_imports_mujoco(log_path):
 BASE = ["--rule", "er2", "--metres-per-count", "0.001", "--track-width", "0.4"]
 
 
+def test_a_directory_that_is_no_bag_is_named_for_what_it_is(tmp_path):
+    """A run directory (rover-sim run --out DIR) or any other directory without a rosbag2
+    metadata.yaml was once called "a ROS 2 bag: give --joint-states TOPIC, ..."."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "log.csv").write_text(LOG)
+    other = tmp_path / "notes"
+    other.mkdir()
+    for path, words in ((run, f"is a run directory: give its log, {run / 'log.csv'}"),
+                        (other, "is a directory, neither a log (LOG.csv) nor a ROS 2 bag (no "
+                                "metadata.yaml)")):
+        out = odometry(path, *BASE)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.splitlines() == [f"rover-sim odometry: error: {path} {words}"]
+
+
 def test_trajectory_never_replaces_the_log_or_an_existing_file(log_path, tmp_path):
     same = odometry(log_path, *BASE, "--trajectory", log_path)
     assert same.returncode == 2 and "is the input log" in same.stderr
