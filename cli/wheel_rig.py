@@ -105,10 +105,19 @@ def main(args: argparse.Namespace) -> int:
     from rover_sim.wheel_rig import RigConfig, physics_step, pioneer_wheel, run_rig
 
     values = slips(args.slip)
+    if len(values) == 1 and args.out is not None:
+        raise ValueError(f"--out {args.out}: only with a list of slips (--slip 0,0.1,0.2), "
+                         "whose curves it holds; one slip's result is printed")
     soil = soil_from_args(args)
     configs = [RigConfig(soil=soil, load_n=args.load_n, slip=s, slip_angle_deg=args.slip_angle_deg,
                          radius_m=args.radius_m, width_m=args.width_m,
                          speed_mm_s=args.speed_mm_s, passes=args.passes) for s in values]
+    if len(values) > 1:
+        from rover_sim.run_files import check_out_dir
+
+        if args.out is None:
+            raise ValueError("a list of slips writes curves: give --out DIR")
+        check_out_dir(args.out, force=args.force, marker="curves.csv")
     radius = args.radius_m or pioneer_wheel()[0]
     for config in configs:  # every slip checked before the first runs
         step = physics_step(config, radius)
@@ -116,12 +125,6 @@ def main(args: argparse.Namespace) -> int:
             steps = config.passes * config.length_m / (config.speed_mm_s / 1000) / step
             print(f"slip {config.slip:g}: the wheel spins fast; the rig steps at "
                   f"{step * 1e6:.3g} us to resolve it ({steps:.3g} steps)", file=sys.stderr)
-    if len(values) > 1:
-        from rover_sim.run_files import check_out_dir
-
-        if args.out is None:
-            raise ValueError("a list of slips writes curves: give --out DIR")
-        check_out_dir(args.out, force=args.force, marker="curves.csv")
     results = []
     for config in configs:
         results.append(run_rig(config))

@@ -83,3 +83,22 @@ def test_the_rig_takes_friction_in_the_user_s_word_too():
     with pytest.raises(ValueError, match="set the same parameter"):
         soil_from_args(argparse.Namespace(soil="track", set=["friction=0.6",
                                                              "friction_angle_deg=30"]))
+
+
+def test_out_with_one_slip_is_refused_not_ignored(tmp_path):
+    """--out holds a list's curves; with one slip it was silently ignored (exit 0, no files)."""
+    out = tmp_path / "rig"
+    done = rover_sim("wheel-rig", "--load-n", "64", "--slip", "0.2", "--out", out)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [
+        f"rover-sim wheel-rig: error: --out {out}: only with a list of slips (--slip "
+        "0,0.1,0.2), whose curves it holds; one slip's result is printed"]
+    assert not out.exists()
+
+
+def test_a_list_without_out_is_one_line_before_any_notice():
+    """The missing --out is said alone, not after a fast slip's step notice."""
+    done = rover_sim("wheel-rig", "--load-n", "64", "--slip", "0.1,0.999")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [
+        "rover-sim wheel-rig: error: a list of slips writes curves: give --out DIR"]
