@@ -352,8 +352,26 @@ def test_a_finished_study_is_not_rerun_and_other_settings_are_refused(smoke_stud
     assert "calibrate: trial" not in again.stderr and len(_trials(out)) == 2
     other = rover_sim("calibrate", space, "--out", out, "--trials", "2", "--seeds", "1,2",
                       "--smoke")
-    assert other.returncode == 2 and "holds a study of other settings (seeds differ)" in \
-        other.stderr and other.stderr.count("\n") == 1
+    assert other.returncode == 2 and "holds a study of other settings (seeds 1 there, 1,2 " \
+        "given)" in other.stderr and other.stderr.count("\n") == 1
+
+
+def test_a_study_of_other_settings_is_refused_saying_each_setting_there_and_given(tmp_path):
+    """A resume with other settings names each, with the study's value and the one given (it
+    said "run_set differ": neither --smoke nor what the study was made with)."""
+    from experiments.calibrate.study import StudyDirError, open_dir, study_settings
+
+    out = tmp_path / "study"
+    assert open_dir(out, study_settings("[params]\n", [1], "tpe", "smoke")) is False
+    before = (out / "study.json").read_bytes()
+    assert open_dir(out, study_settings("[params]\n", [1], "tpe", "smoke")) is True
+    with pytest.raises(StudyDirError) as error:
+        open_dir(out, study_settings("[other]\n", [1, 2], "cmaes", "reduced"))
+    assert error.value.describe("--out x") == (
+        "--out x holds a study of other settings (seeds 1 there, 1,2 given; sampler tpe there, "
+        "cmaes given; run set smoke there, reduced given; another space, its text in "
+        "study.json); give the same ones to continue it, or a new directory")
+    assert (out / "study.json").read_bytes() == before
 
 
 def test_run_takes_the_best_point_as_a_set_file(smoke_study, tmp_path):

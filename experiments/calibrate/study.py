@@ -102,6 +102,27 @@ def study_settings(space_text: str, seeds: list[int], sampler: str, run_set: str
             "sampler": sampler, "run_set": run_set, "space": space_text}
 
 
+def settings_differ(earlier, settings: dict) -> str:
+    """How a study's recorded settings differ from ``settings``, each with its value there and
+    the one given: ``seeds 1 there, 1,2 given; run set smoke there, reduced given``."""
+    if not isinstance(earlier, dict):
+        return "its study.json is no study's"
+
+    def shown(key: str, value) -> str:
+        if key == "seeds" and isinstance(value, list):
+            return ",".join(map(str, value))
+        return "none" if value is None else str(value)
+
+    parts = []
+    for key, value in settings.items():
+        if earlier.get(key) == value:
+            continue
+        name = key.replace("_", " ")
+        parts.append(f"another {name}, its text in study.json" if key == "space" else
+                     f"{name} {shown(key, earlier.get(key))} there, {shown(key, value)} given")
+    return "; ".join(parts) or "its study.json has other keys"
+
+
 def open_dir(out: Path, settings: dict) -> bool:
     """Make ``out`` for a new study, or find the study of the same ``settings`` there (True:
     resume); ``StudyDirError`` for a directory of anything else (nothing in it is touched)."""
@@ -121,10 +142,9 @@ def open_dir(out: Path, settings: dict) -> bool:
         if earlier is not None:
             if earlier == settings:
                 return True
-            diff = [k for k in settings if earlier.get(k) != settings[k]] or ["its format"]
-            raise StudyDirError(out, f"holds a study of other settings ({', '.join(diff)} "
-                                "differ)", remedy="give the same ones to continue it, or a new "
-                                "directory")
+            raise StudyDirError(out, "holds a study of other settings ("
+                                f"{settings_differ(earlier, settings)})", remedy="give the "
+                                "same ones to continue it, or a new directory")
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_json(out / SETTINGS, settings, indent=2, durable=True)
