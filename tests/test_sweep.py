@@ -253,6 +253,14 @@ def test_resume_after_sigkill_loses_and_repeats_nothing(tmp_path):
     ("[grid]\nseed = [1\n", "not valid TOML"),
     ("", "needs a [grid]"),
     ("[grid]\nextra_friction_nm = [{lb = 1979-05-27}]\n", "extra_friction_nm.lb must be a number"),
+    # a seed beyond 64 bits ran every run, then failed writing results.parquet (OverflowError)
+    ("[grid]\nseed = [1, 99999999999999999999]\n", "[grid] seed: 99999999999999999999 is beyond "
+     "the 64-bit integers of TOML and of the results table (|value| < 2**63)"),
+    ("[grid]\nseed = [1]\n[calibration]\nseed = -9223372036854775809\n",
+     "[calibration] seed: -9223372036854775809 is beyond the 64-bit integers"),
+    # a quoted dotted key beside its table was overwritten by the table's, silently
+    ('[grid]\n"soil.bekker_n" = [1.0]\nsoil.bekker_n = [1.2]\n', "[grid] soil.bekker_n is given "
+     "twice"),
 ])
 def test_bad_spec_is_refused_with_one_line(tmp_path, capsys, text, message):
     out = tmp_path / "out"

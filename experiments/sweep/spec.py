@@ -21,6 +21,8 @@ from typing import Any
 from rover_sim.config import canonical_name, field_kind, parameter_names
 
 TABLES = ("grid", "fixed", "calibration")
+#: TOML's integers are 64-bit, as are the results table's (results.parquet) columns.
+INT64_LIMIT = 2**63
 #: What is not the physical setting (a setting's calibration does not depend on them).
 CALIBRATION_KEYS = ("path", "speed_mm_s", "seed", "track_seed", "robot_seed")
 #: What a [calibration] table may set: not the physical setting (the runs'), nor the path.
@@ -96,7 +98,8 @@ def check_spec(data: dict[str, Any], *, where: str = "spec") -> SweepSpec:
                              "tables [grid], [fixed] and [calibration]")
         if not isinstance(value, dict):
             raise ValueError(f"{where}: {key} must be a table ([{key}]), got {value!r}")
-    grid_in, fixed_in = _undot(data.get("grid", {})), _undot(data.get("fixed", {}))
+    grid_in = _undot(data.get("grid", {}), "grid", where)
+    fixed_in = _undot(data.get("fixed", {}), "fixed", where)
     if not grid_in and not fixed_in:
         raise ValueError(f"{where}: no runs: the spec needs a [grid] (or [fixed]) table")
     seen: dict[str, str] = {}
@@ -135,14 +138,18 @@ def check_spec(data: dict[str, Any], *, where: str = "spec") -> SweepSpec:
     return SweepSpec(grid, fixed, calibration)
 
 
-def _undot(table: dict[str, Any]) -> dict[str, Any]:
-    """TOML reads ``soil.bekker_n = 1.1`` as a table ``soil``: turn it back into the key."""
+def _undot(table: dict[str, Any], name: str, where: str) -> dict[str, Any]:
+    """TOML reads ``soil.bekker_n = 1.1`` as a table ``soil``: turn it back into the key (a
+    quoted ``"soil.bekker_n"`` beside it is the same key given twice: refused)."""
     out = {}
     for key, value in table.items():
-        if key not in _CANONICAL and key in _SECTIONS and isinstance(value, dict):
-            out.update({f"{key}.{name}": v for name, v in value.items()})
-        else:
-            out[key] = value
+        items = {f"{key}.{k}": v for k, v in value.items()} if (
+            key not in _CANONICAL and key in _SECTIONS and isinstance(value, dict)) \
+            else {key: value}
+        for full, item in items.items():
+            if full in out:
+                raise ValueError(f"{where}: [{name}] {full} is given twice")
+            out[full] = item
     return out
 
 
@@ -172,6 +179,9 @@ def _normalise(key: str, value: Any, where: str, table: str) -> Any:
         return {k: float(v) if isinstance(v, int) else v for k, v in value.items()}
     if not isinstance(value, str | int | float | bool | dict):
         raise ValueError(f"{where}: [{table}] {key}: unsupported value {value!r}")
+    if isinstance(value, int) and not -INT64_LIMIT <= value < INT64_LIMIT:
+        raise ValueError(f"{where}: [{table}] {key}: {value} is beyond the 64-bit integers of "
+                         f"TOML and of the results table (|value| < 2**63)")
     return value
 
 
