@@ -440,3 +440,29 @@ def test_the_sweep_store_speaks_its_own_words(tmp_path):
                               "; choose another directory, or the same spec")
     assert err.value.describe("--out other").startswith("--out other was made from")
     assert "--" not in str(err.value)
+
+
+def test_a_record_that_is_no_finished_tasks_is_a_task_to_redo(tmp_path):
+    """A file in runs/ or calibrations/ that parses but is no task's record ([], {}, a record
+    without its result) is redone, as an unreadable one is; it once reached the results'
+    assembly or the scheduler as a traceback (AttributeError, KeyError 'wall_time_s' or
+    'track_widths', exit 1)."""
+    from experiments.sweep.store import CALIBRATIONS, RUNS, SweepStore
+
+    store = SweepStore(tmp_path)
+    for kind in (RUNS, CALIBRATIONS):
+        store.where(kind).mkdir()
+    run = {"status": "stopped", "wall_time_s": 0.5, "rules": {}, "stats": {}}
+    cal = {"status": "stopped", "wall_time_s": 1.0, "track_widths": {}, "distance_scale": {}}
+    failed = {"status": "failed", "reason": "diverged", "wall_time_s": 0.0}
+    records = {"ok": run, "failed": failed, "list": [], "empty": {}, "null": None,
+               "bad_status": {**run, "status": 5}, "no_wall": {"status": "stopped"},
+               "bool_wall": {**run, "wall_time_s": True}, "rules_list": {**run, "rules": []}}
+    for name, record in records.items():
+        (store.where(RUNS) / f"{name}.json").write_text(json.dumps(record))
+    (store.where(CALIBRATIONS) / "ok.json").write_text(json.dumps(cal))
+    (store.where(CALIBRATIONS) / "no_result.json").write_text(json.dumps(
+        {"status": "stopped", "wall_time_s": 1.0}))
+    assert sorted(store.finished(list(records))) == ["failed", "ok"]
+    assert sorted(store.finished(["ok", "no_result"], kind=CALIBRATIONS)) == ["ok"]
+    assert store.saved("ok") == run and store.saved("list") is None

@@ -15,12 +15,25 @@ from experiments.store import CALIBRATIONS, RUNS, RecordFiles, read_record
 from experiments.sweep.spec import SweepSpec, read_spec
 from rover_sim.atomic import write_text
 from rover_sim.errors import OutputError
+from rover_sim.runner import RunStatus
 
 __all__ = ["CALIBRATIONS", "NEW_DIRECTORY", "RUNS", "SweepDirError", "SweepStore", "read_record"]
 
 
 #: What to do about a directory of another sweep, in the library's words.
 NEW_DIRECTORY = "choose another directory"
+#: What a finished task's record of each kind holds beside its status, unless it failed.
+RESULT_KEYS = {RUNS: ("rules", "stats"), CALIBRATIONS: ("track_widths", "distance_scale")}
+
+
+def _is_record(record: object, result_keys: tuple[str, ...]) -> bool:
+    if not isinstance(record, dict) or record.get("status") not in set(RunStatus):
+        return False
+    wall = record.get("wall_time_s")
+    if not isinstance(wall, int | float) or isinstance(wall, bool):
+        return False
+    return record["status"] == RunStatus.FAILED or all(
+        isinstance(record.get(key), dict) for key in result_keys)
 
 
 class SweepDirError(OutputError):
@@ -40,6 +53,14 @@ class SweepStore(RecordFiles):
         super().__init__(out, "sweep")
         self.out = self.root
         self.runs_dir, self.calibrations_dir = self.where(RUNS), self.where(CALIBRATIONS)
+
+    def saved(self, run_id: str, *, kind: str = RUNS, config: dict | None = None) -> dict | None:
+        """A record as ``RecordFiles.saved`` finds it, if it is a finished task's
+        (``experiments.sweep.tasks``: a run's status and wall time, and unless it failed its
+        result); any other file there (``[]``, ``{}``, another program's) is a task to redo,
+        as an unreadable one is."""
+        record = super().saved(run_id, kind=kind, config=config)
+        return record if _is_record(record, RESULT_KEYS.get(kind, ())) else None
 
     def resumes(self, spec: SweepSpec) -> bool:
         """True if ``out`` is this spec's sweep; False if it is new or empty;
