@@ -530,3 +530,44 @@ def test_a_sweep_refuses_a_set_file_that_repeats_its_spec_in_one_line(tmp_path):
     assert f"--set-file {params}: soil.sand_depth_m is also in {spec}'s [fixed]" in \
         result.stderr
     assert not (tmp_path / "sweep").exists()
+
+
+@pytest.mark.parametrize(("line", "error"), [
+    ("garbage", "line 1 is not an Optuna operation"),  # Optuna appended after it
+    ('{"junk": 1}', "line 1 is not an Optuna operation"),  # KeyError: a traceback
+    ('{"op_code": "0"}', "line 1 is not an Optuna operation"),
+    ('{"op_code": 99}', "AssertionError: Should not reach."),  # Optuna's replay; a traceback
+])
+def test_a_journal_optuna_cannot_read_is_one_line_and_kept(tmp_path, line, error):
+    from experiments.calibrate.study import study_settings
+
+    space = tmp_path / "space.toml"
+    text = '[params.bekker_n]\nlow = 0.5\nhigh = 1.0\nsource = "test"\n'
+    space.write_text(text)
+    out = tmp_path / "study"
+    out.mkdir()
+    (out / "study.json").write_text(json.dumps(study_settings(text, [1], "tpe", "smoke")))
+    (out / "journal.log").write_text(line + "\n")
+    result = rover_sim("calibrate", space, "--out", out, "--trials", "1", "--seeds", "1",
+                       "--smoke")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim calibrate: error: --out {out} holds a journal.log that Optuna cannot read "
+        f"({error}); give a new directory"]
+    assert (out / "journal.log").read_text() == line + "\n"
+
+
+def test_a_study_json_that_is_no_object_is_one_line(tmp_path):
+    """study.json holding [] once reached settings.get: AttributeError, a traceback."""
+    space = tmp_path / "space.toml"
+    space.write_text('[params.bekker_n]\nlow = 0.5\nhigh = 1.0\nsource = "test"\n')
+    out = tmp_path / "study"
+    out.mkdir()
+    (out / "study.json").write_text("[]")
+    result = rover_sim("calibrate", space, "--out", out, "--trials", "1", "--seeds", "1",
+                       "--smoke")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim calibrate: error: --out {out} holds a study.json that is no study's (not an "
+        "object); give a new directory"]
+    assert (out / "study.json").read_text() == "[]"

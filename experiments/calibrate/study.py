@@ -102,12 +102,9 @@ def study_settings(space_text: str, seeds: list[int], sampler: str, run_set: str
             "sampler": sampler, "run_set": run_set, "space": space_text}
 
 
-def settings_differ(earlier, settings: dict) -> str:
+def settings_differ(earlier: dict, settings: dict) -> str:
     """How a study's recorded settings differ from ``settings``, each with its value there and
     the one given: ``seeds 1 there, 1,2 given; run set smoke there, reduced given``."""
-    if not isinstance(earlier, dict):
-        return "its study.json is no study's"
-
     def shown(key: str, value) -> str:
         if key == "seeds" and isinstance(value, list):
             return ",".join(map(str, value))
@@ -139,6 +136,9 @@ def open_dir(out: Path, settings: dict) -> bool:
         except (OSError, ValueError):
             raise StudyDirError(out, f"holds an unreadable {SETTINGS}",
                                 remedy="give a new directory") from None
+        if earlier is not None and not isinstance(earlier, dict):
+            raise StudyDirError(out, f"holds a {SETTINGS} that is no study's (not an object)",
+                                remedy="give a new directory")
         if earlier is not None:
             if earlier == settings:
                 return True
@@ -165,6 +165,23 @@ def repair_journal(path: Path) -> None:
         data = f.read()
         if data and not data.endswith(b"\n"):
             f.truncate(data.rfind(b"\n") + 1)
+
+
+def journal_fault(path: Path) -> str | None:
+    """None if every line of the journal ``path`` (missing: none) is an Optuna operation (a
+    JSON object with an integer ``op_code``), else which line is not: read before Optuna, which
+    passes over a bad last line as one cut short and appends after it."""
+    if not path.is_file():
+        return None
+    with path.open("rb") as f:
+        for number, line in enumerate(f, start=1):
+            try:
+                entry = json.loads(line)
+            except ValueError:
+                entry = None
+            if not isinstance(entry, dict) or type(entry.get("op_code")) is not int:
+                return f"line {number} is not an Optuna operation"
+    return None
 
 
 def require(module: str, what: str) -> None:
@@ -343,7 +360,17 @@ def run_study(space: Space, space_text: str, out: str | Path, executor, *, trial
     resumed = open_dir(out, settings)
     with locked(out, "calibration study"):
         repair_journal(out / JOURNAL)
-        study = load_study(out, sampler, len(space.params), sampler == "nsga2")
+        fault = journal_fault(out / JOURNAL)
+        if fault is not None:
+            raise StudyDirError(out, f"holds a {JOURNAL} that Optuna cannot read ({fault})",
+                                remedy="give a new directory")
+        try:
+            study = load_study(out, sampler, len(space.params), sampler == "nsga2")
+        except (ValueError, KeyError, TypeError, AttributeError, AssertionError) as exc:
+            # a line that is not Optuna's (its replay asserts on an unknown op_code)
+            raise StudyDirError(out, f"holds a {JOURNAL} that Optuna cannot read "
+                                f"({type(exc).__name__}: {exc})",
+                                remedy="give a new directory") from None
         orphans = recover(study)
         done = sum(counted(t) for t in study.get_trials(deepcopy=False))
         print(f"calibrate: {len(space.params)} parameters, seeds {','.join(map(str, seeds))}, "
