@@ -44,7 +44,7 @@ Pulses, Expert Rules #1 and #2).
 
 Units: SI inside (m, s, rad); speeds on the command line in mm/s as in the paper.
 
-Start with `rover-sim reproduce` (the paper, about a minute on 2 cores), then
+Start with `rover-sim reproduce` (the paper, about 15 s on 2 cores), then
 `rover-sim run --help`, `rover-sim odometry --help`, `rover-sim sweep --help`.
 """
 

@@ -35,7 +35,7 @@ DIR then holds:
                 with and without, the mechanism beside what the paper implies, the figures.
   fig7_effectiveness.png, fig8_baseline_winding.png, fig9_table1_errors.png,
   fig10_expert_rule_2.png, mechanism_heading_error.png, mechanism_over_count.png,
-  mechanism_slip_turn_rate.png, mechanism_slip_pattern.png
+  mechanism_slip_turn_rate.png, mechanism_slip_pattern.png, mechanism_slip_detection.png
   runs/NAME/    each run's log.csv, truth.csv, series.csv, model.xml, run.json, manifest.json
                 (with --export mcap also run.mcap, the run's ROS 2 bag).
   settings.json the seeds, --smoke and --set this reproduction was made with.

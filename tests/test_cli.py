@@ -177,3 +177,22 @@ def test_an_unknown_choice_lists_the_names_a_user_types():
         assert out.returncode == 2, out.stderr
         assert out.stderr.strip().splitlines() == [
             f"rover-sim {args[0]}: error: {words} (see --help)"]
+
+
+def test_the_help_says_what_the_reproduction_writes_and_takes():
+    """`rover-sim reproduce --help` lists every figure experiments/figures.py writes (it
+    missed mechanism_slip_detection.png); `rover-sim --help` gives the README's time for a
+    reproduction (it said about a minute, the README about 15 s)."""
+    import re
+    from pathlib import Path
+
+    from cli import main, reproduce
+
+    root = Path(__file__).resolve().parents[1]
+    figures = set(re.findall(r'"([a-z0-9_]+\.png)"', (root / "experiments" / "figures.py")
+                             .read_text()))
+    assert len(figures) == 9
+    assert sorted(f for f in figures if f not in " ".join(reproduce.__doc__.split())) == []
+    readme = re.search(r"rover-sim reproduce +# the paper, (about \d+ s on 2 cores)",
+                       (root / "README.md").read_text())
+    assert readme is not None and f"(the paper, {readme[1]})" in main.DESCRIPTION
