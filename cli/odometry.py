@@ -170,7 +170,12 @@ def _read_input(args: argparse.Namespace):
                                           low_open=True, unit="counts"),
                    sample_rate_hz=_number("--sample-rate", args.sample_rate, low=0.0,
                                           low_open=True, unit="Hz"))
-    return read_bag(args.log, spec)
+    try:
+        return read_bag(args.log, spec)
+    except BagError as exc:  # the rate asked for, beyond what the bag's span may be sampled to
+        if str(exc).startswith("a sample rate of "):
+            raise ValueError(f"--sample-rate {args.sample_rate}: {exc}") from None
+        raise
 
 
 def _check_trajectory(path: str, log_path: str, force: bool) -> None:

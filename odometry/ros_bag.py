@@ -49,6 +49,9 @@ IMU = "sensor_msgs/msg/Imu"
 #: A topic whose messages pause for more than this many median intervals (and more than a
 #: sampling period) has stopped.
 STOP_GAP = 10.0
+#: The most samples a bag is resampled to: 10^7 (28 h at 100 Hz), some hundreds of MB of
+#: columns; a rate beyond it (a period given for a rate, mHz for Hz) is refused, not allocated.
+MAX_SAMPLES = 10_000_000
 #: 2 pi as the simulator's encoders write it (``rover_sim.sensors``).
 _TWO_PI = 2.0 * math.pi
 _ENCODER_NAME = re.compile(r"[lr][a-z0-9]*")
@@ -252,6 +255,10 @@ def resample(joints: Mapping[str, tuple[np.ndarray, np.ndarray]],
     if n < 2:
         raise BagError(f"the joint states on {spec.joint_states} and the gyro on {spec.imu} "
                        f"overlap for less than one sampling period ({period_ns * 1e-9:g} s)")
+    if n > MAX_SAMPLES:
+        raise BagError(f"a sample rate of {spec.sample_rate_hz:g} Hz over the "
+                       f"{(end - start) * 1e-9:.6g} s the joint states and the gyro both cover "
+                       f"is {n:.3g} samples, more than {MAX_SAMPLES:.0e}")
     k = np.arange(n)
     times = start + np.round(k * period_ns).astype(np.int64)
     t = k / spec.sample_rate_hz

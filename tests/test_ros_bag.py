@@ -244,3 +244,23 @@ def test_without_rosbags_the_error_says_what_to_install(tmp_path, monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "rosbags.highlevel", None)
     with pytest.raises(BagError, match=r"needs rosbags: pip install 'rover-sim\[ros\]'"):
         read_bag(synthetic(tmp_path), spec(1000))
+
+
+def test_a_sample_rate_beyond_the_bags_reach_is_one_line_not_an_allocation(tmp_path):
+    """The synthetic bag covers 1 s: 10^7 samples at 10 MHz is the most it is resampled to;
+    --sample-rate 1e9 once allocated 10^9-row columns ("out of memory", exit 1) or thrashed."""
+    from odometry.ros_bag import MAX_SAMPLES
+
+    path = synthetic(tmp_path)
+    assert MAX_SAMPLES == 10_000_000
+    with pytest.raises(BagError, match=r"^a sample rate of 1e\+09 Hz over the 1 s the joint "
+                                       r"states and the gyro both cover is 1e\+09 samples, more "
+                                       r"than 1e\+07$"):
+        read_bag(path, spec(1000, rate=1e9))
+    done = rover_sim("odometry", path, "--rule", "er1", "--metres-per-count", "7e-5",
+                     "--track-width", "0.4", "--joint-states", "/joint_states", *WHEEL_ARGS,
+                     "--imu", "/imu", "--counts-per-rev", "1000", "--sample-rate", "1e9")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [
+        "rover-sim odometry: error: --sample-rate 1e9: a sample rate of 1e+09 Hz over the 1 s "
+        "the joint states and the gyro both cover is 1e+09 samples, more than 1e+07"]
