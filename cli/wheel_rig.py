@@ -45,6 +45,10 @@ from cli.run import set_error
 from rover_sim.config import ALIASES, parse_set_options, section_from_dict
 from rover_sim.soil.presets import PRESETS, SoilConfig
 
+#: The RigConfig fields an option of the same name (--load-n, --slip, ...) gives.
+OPTION_FIELDS = ("load_n", "slip", "slip_angle_deg", "radius_m", "width_m", "speed_mm_s",
+                 "passes")
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--soil", default="track", choices=list(PRESETS), metavar="PRESET",
@@ -109,9 +113,16 @@ def main(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {args.out}: only with a list of slips (--slip 0,0.1,0.2), "
                          "whose curves it holds; one slip's result is printed")
     soil = soil_from_args(args)
-    configs = [RigConfig(soil=soil, load_n=args.load_n, slip=s, slip_angle_deg=args.slip_angle_deg,
-                         radius_m=args.radius_m, width_m=args.width_m,
-                         speed_mm_s=args.speed_mm_s, passes=args.passes) for s in values]
+    try:
+        configs = [RigConfig(soil=soil, load_n=args.load_n, slip=s,
+                             slip_angle_deg=args.slip_angle_deg, radius_m=args.radius_m,
+                             width_m=args.width_m, speed_mm_s=args.speed_mm_s,
+                             passes=args.passes) for s in values]
+    except ValueError as exc:  # name the option the user typed, beside the parameter
+        field = str(exc).split(" ", 1)[0]
+        if field in OPTION_FIELDS:
+            raise ValueError(f"--{field.replace('_', '-')}: {exc}") from None
+        raise
     if len(values) > 1:
         from rover_sim.run_files import check_out_dir
 

@@ -102,3 +102,20 @@ def test_a_list_without_out_is_one_line_before_any_notice():
     assert done.returncode == 2, done.stderr
     assert done.stderr.splitlines() == [
         "rover-sim wheel-rig: error: a list of slips writes curves: give --out DIR"]
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (["--load-n", "0", "--slip", "0.1"],
+     "--load-n: load_n must be a finite number in [5, 2000] N, got 0.0"),
+    (["--load-n", "64", "--slip", "0.1,1.5"],
+     "--slip: slip must be a finite number in (-1, 1), got 1.5"),
+    (["--load-n", "64", "--slip", "0.1", "--slip-angle-deg", "95"],
+     "--slip-angle-deg: slip_angle_deg must be a finite number in [-60, 60] deg, got 95.0"),
+    (["--load-n", "64", "--slip", "0.1", "--passes", "0"],
+     "--passes: passes must be an integer in [1, 20], got 0"),
+])
+def test_a_bad_rig_value_names_the_option_typed(args, line):
+    """Each refusal names the option (--load-n) beside the parameter, as `rover-sim run` does."""
+    done = rover_sim("wheel-rig", *args, "--json")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [f"rover-sim wheel-rig: error: {line}"]
