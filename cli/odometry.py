@@ -276,6 +276,8 @@ def main(args: argparse.Namespace) -> int:
     """Run the subcommand: print the final pose as JSON; raise ValueError on bad input."""
     if args.rule is None:
         raise ValueError("--rule is required (choose from " + ", ".join(Rule) + ")")
+    if not args.log.strip():  # `rover-sim odometry "$LOG"` with LOG unset
+        raise ValueError("LOG is an empty name: give the log's path")
     rule = rule_named(args.rule)
     metres_per_count = _number("--metres-per-count", args.metres_per_count, low=0.0,
                                low_open=True, unit="m")

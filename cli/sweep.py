@@ -154,6 +154,10 @@ def main(args) -> int:
     from experiments.sweep.spec import read_spec_file
     from experiments.sweep.store import SweepDirError, SweepStore
 
+    for name, value in (("SPEC.toml", args.spec), ("--out", args.out)):
+        if not value.strip():  # a shell variable left unset
+            raise ValueError(f"{name} is an empty name: give the "
+                             f"{'spec' if name == 'SPEC.toml' else 'output directory'}'s path")
     max_runs = integer(args.max_runs, "--max-runs", low=1)
     if args.jobs is not None:
         integer(args.jobs, "--jobs", low=1)

@@ -196,3 +196,23 @@ def test_the_help_says_what_the_reproduction_writes_and_takes():
     readme = re.search(r"rover-sim reproduce +# the paper, (about \d+ s on 2 cores)",
                        (root / "README.md").read_text())
     assert readme is not None and f"(the paper, {readme[1]})" in main.DESCRIPTION
+
+
+def test_an_empty_name_is_said_as_such(tmp_path):
+    """`rover-sim odometry "$LOG"` with LOG unset said ": no such file"; a sweep's empty spec
+    ": cannot read the spec (Is a directory)", its empty --out "--out  is not empty"."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[grid]\nseed = [1]\n")
+    cases = [
+        (["odometry", "", "--rule", "er1", "--metres-per-count", "7e-5", "--track-width", "0.4"],
+         "rover-sim odometry: error: LOG is an empty name: give the log's path"),
+        (["sweep", "", "--out", str(tmp_path / "s")],
+         "rover-sim sweep: error: SPEC.toml is an empty name: give the spec's path"),
+        (["sweep", str(spec), "--out", ""],
+         "rover-sim sweep: error: --out is an empty name: give the output directory's path"),
+    ]
+    for args, line in cases:
+        out = _cli(*args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.splitlines() == [line]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.toml"]
