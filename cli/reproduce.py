@@ -61,9 +61,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from checks import integer
-from cli.run import names, set_error, set_items
+from cli.run import names, parse_sets, set_error, set_items
 from experiments.reproduce import EXPORTS, cases_of, finish, write_results
-from rover_sim.config import RunConfig, parse_set_options
+from rover_sim.config import RunConfig
 from rover_sim.robots import PIONEER_AT, Steering, robot, robot_key
 
 MAX_SEEDS = 100
@@ -136,7 +136,7 @@ def base_config(items: list[str], set_file: Path | None = None) -> tuple[RunConf
 
     every = set_items(set_file, items)
     from_file = {item.partition("=")[0] for item in every[:len(every) - len(items)]}
-    overrides = parse_set_options(every)
+    overrides = parse_sets(every)
 
     def given(key: str) -> str:
         return f"--set-file {set_file}: {key}" if key in from_file else f"--set {key}"

@@ -98,7 +98,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     typed = {option: value for option in OPTION_PARAMETERS
              if (value := getattr(args, option.lstrip("-"))) is not None}
     overrides = {OPTION_PARAMETERS[option]: value for option, value in typed.items()}
-    settings = parse_set_options(set_items(getattr(args, "set_file", None), args.set))
+    settings = parse_sets(set_items(getattr(args, "set_file", None), args.set))
     for key in settings:
         for option in typed:
             if canonical_name(key) == canonical_name(OPTION_PARAMETERS[option]):
@@ -112,6 +112,27 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
             if message.startswith(f"{key} ") and key not in settings and option in typed:
                 raise ValueError(f"{option}: {message}") from None
         raise set_error(exc, settings) from None
+
+
+def parse_sets(items: list[str]) -> dict:
+    """``parse_set_options(items)``, an unknown or ambiguous key named as the ``--set`` that
+    gave it, with the closest parameter name: ``--set bekker: unknown parameter 'bekker' (did
+    you mean 'bekker_n'?)``."""
+    import difflib
+
+    from rover_sim.config import parameter_names
+
+    for item in items:
+        key, sep, _ = item.partition("=")
+        if not sep or not key:
+            continue  # parse_set_options names it
+        try:
+            canonical_name(key)
+        except ValueError as exc:
+            close = difflib.get_close_matches(key, parameter_names(), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close and "unknown" in str(exc) else ""
+            raise ValueError(f"--set {key}: {exc}{hint}") from None
+    return parse_set_options(items)
 
 
 def set_items(path: Path | None, items: list[str]) -> list[str]:

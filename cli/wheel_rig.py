@@ -41,8 +41,8 @@ import json
 import sys
 from pathlib import Path
 
-from cli.run import set_error
-from rover_sim.config import ALIASES, parse_set_options, section_from_dict
+from cli.run import parse_sets, set_error
+from rover_sim.config import ALIASES, section_from_dict
 from rover_sim.soil.presets import PRESETS, SoilConfig
 
 #: The RigConfig fields an option of the same name (--load-n, --slip, ...) gives.
@@ -90,7 +90,7 @@ def slips(text: str) -> list[float]:
 def soil_from_args(args: argparse.Namespace) -> SoilConfig:
     """The rig's sand: --soil and the soil parameters of --set (``friction`` too, the sand's
     friction coefficient: ``rover_sim.config.ALIASES``)."""
-    overrides = parse_set_options(args.set)
+    overrides = parse_sets(args.set)
     fields = set(SoilConfig.__dataclass_fields__) - {"preset"}
     words = {alias for alias, to in ALIASES.items() if to.section == "soil"}
     for key in overrides:

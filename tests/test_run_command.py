@@ -240,3 +240,25 @@ def test_progress_on_a_terminal_is_one_line_redrawn():
     progress.end()
     assert stream.getvalue() == ("\rwinding 200 mm/s ccc:   0%\rwinding 200 mm/s ccc:  25%"
                                  "\rwinding 200 mm/s ccc:  50%\rwinding 200 mm/s ccc: 100%\n")
+
+
+@pytest.mark.parametrize(("command", "line"), [
+    (["run", "--path", "straight", "--speed", "100", "--set", "bekker=1", "--out", "unused"],
+     "rover-sim run: error: --set bekker: unknown parameter 'bekker' (did you mean "
+     "'bekker_n'?)"),
+    (["run", "--path", "straight", "--speed", "100", "--set", "foo=1", "--out", "unused"],
+     "rover-sim run: error: --set foo: unknown parameter 'foo'"),
+    (["reproduce", "--set", "frction=0.6", "--out", "unused"],
+     "rover-sim reproduce: error: --set frction: unknown parameter 'frction' (did you mean "
+     "'friction'?)"),
+    (["wheel-rig", "--load-n", "64", "--slip", "0.1", "--set", "soil.bekker=1"],
+     "rover-sim wheel-rig: error: --set soil.bekker: unknown parameter 'soil.bekker' (did you "
+     "mean 'soil.bekker_n'?)"),
+])
+def test_an_unknown_set_key_is_named_as_the_set_that_gave_it(command, line):
+    """It read "unknown parameter 'bekker'" alone: neither --set nor the name meant."""
+    result = subprocess.run([sys.executable, "-m", "cli", *command], capture_output=True,
+                            text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [line]
+    assert not (ROOT / "unused").exists()
