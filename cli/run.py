@@ -97,6 +97,13 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The run's configuration: the options, then --set; a parameter set twice is refused."""
     typed = {option: value for option in OPTION_PARAMETERS
              if (value := getattr(args, option.lstrip("-"))) is not None}
+    if args.robot is not None:  # named as --robot, as reproduce and sweep name it
+        from rover_sim.robots import robot
+
+        try:
+            robot(args.robot)
+        except ValueError as exc:
+            raise ValueError(f"--robot: {exc}") from None
     overrides = {OPTION_PARAMETERS[option]: value for option, value in typed.items()}
     settings = parse_sets(set_items(getattr(args, "set_file", None), args.set))
     for key in settings:

@@ -186,6 +186,9 @@ def robot_key(value: Any) -> str:
             if own == path:
                 return RobotName(name)
         return str(path)
+    if isinstance(value, str | Path) and str(value) and (Path(value) / ROBOT_FILE).is_file():
+        raise ValueError(f"robot {str(value)!r} is a directory: give its robot file "
+                         f"{Path(value) / ROBOT_FILE}")
     raise ValueError(f"unknown robot {value!r}; choose from {', '.join(BUILT_IN)} or give a "
                      f"robot file PATH/{ROBOT_FILE}")
 

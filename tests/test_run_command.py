@@ -262,3 +262,18 @@ def test_an_unknown_set_key_is_named_as_the_set_that_gave_it(command, line):
     assert result.returncode == 2, result.stderr
     assert result.stderr.splitlines() == [line]
     assert not (ROOT / "unused").exists()
+
+
+@pytest.mark.parametrize(("robot", "words"), [
+    ("models/husky_class", "robot 'models/husky_class' is a directory: give its robot file "
+                           "models/husky_class/robot.toml"),
+    ("nope", "unknown robot 'nope'; choose from pioneer-at, husky-class, rocker-bogie or give a "
+             "robot file PATH/robot.toml"),
+])
+def test_a_robot_that_is_no_robot_is_named_as_the_robot_option(robot, words):
+    """A robot's folder was "unknown robot 'models/husky_class'"; and run, unlike reproduce and
+    sweep, did not say --robot."""
+    result = _run("--path", "straight", "--speed", "100", "--robot", robot, "--out", "unused")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [f"rover-sim run: error: --robot: {words}"]
+    assert not (ROOT / "unused").exists()
