@@ -355,6 +355,8 @@ def not_ours(directory: str | os.PathLike[str], marker: str | None = None) -> st
     for root, dirs, names in os.walk(directory):
         here = Path(root).relative_to(directory)
         if not os.access(root, os.W_OK | os.X_OK):
+            if here == Path("."):  # the directory itself, not one of its subdirectories
+                return "files, and rover-sim may not write in it (no write permission)"
             return f"{here.as_posix()}/, a directory rover-sim may not empty"
         for name in dirs + names:
             path, rel = Path(root) / name, (here / name).as_posix()

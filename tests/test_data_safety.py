@@ -84,6 +84,22 @@ def test_anything_else_in_an_output_is_named(tmp_path, spoil, words):
     assert reason is not None and words in reason, reason
 
 
+def test_an_output_rover_sim_may_not_write_in_is_said_so(tmp_path, monkeypatch):
+    """Not writable itself (a read-only archive of runs): it read "holds ./, a directory
+    rover-sim may not empty"; a subdirectory keeps its words. os.access stands in for the
+    permission bits, which root passes by."""
+    import os
+
+    out = _output(tmp_path / "o", {"run.json": "{}", "runs/a/log.csv": "t\n0\n"})
+    denied = {str(out)}
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: str(p) not in denied and real(p, mode))
+    assert not_ours(out, "run.json") == (
+        "files, and rover-sim may not write in it (no write permission)")
+    denied = {str(out / "runs")}
+    assert not_ours(out, "run.json") == "runs/, a directory rover-sim may not empty"
+
+
 def test_force_replaces_only_an_output_of_the_same_kind(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     reproduction = _output(tmp_path / "reproduction", {"results.json": "{}"})
