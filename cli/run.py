@@ -52,7 +52,7 @@ def names(choices) -> list[str]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, metavar="ROBOT",
                    help="pioneer-at: the paper's beltless Pioneer AT (default); rocker-bogie: a "
-                   "FIDO-class six-wheel rover; husky-class: a 50 kg four-wheel skid-steer; or "
+                   "FIDO-class six-wheel rover; husky-class: a 57 kg four-wheel skid-steer; or "
                    "any robot's file PATH/robot.toml (README \"Robot files\")")
     p.add_argument("--steering", default=None, choices=names(Steering),
                    help="skid: wheels straight, turning by the sides' speed difference (default; "

@@ -25,7 +25,7 @@ attaches to. A robot file that breaks any of this is one ``RobotFileError`` line
 
 The built-in robots are the folders under ``models/`` that hold a ``robot.toml``: ``pioneer-at``
 (the paper's beltless Pioneer AT, ``models/pioneer_at``), ``rocker-bogie`` (a FIDO-class six-wheel
-rocker-bogie, ``models/rocker_bogie``) and ``husky-class`` (a 50 kg four-wheel skid-steer,
+rocker-bogie, ``models/rocker_bogie``) and ``husky-class`` (a 57 kg four-wheel skid-steer,
 ``models/husky_class``). A run names a robot by its built-in name or by the path of its file
 (``RunConfig.robot``; ``--robot PATH/robot.toml``).
 """

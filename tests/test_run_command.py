@@ -277,3 +277,24 @@ def test_a_robot_that_is_no_robot_is_named_as_the_robot_option(robot, words):
     assert result.returncode == 2, result.stderr
     assert result.stderr.splitlines() == [f"rover-sim run: error: --robot: {words}"]
     assert not (ROOT / "unused").exists()
+
+
+def test_the_robot_help_gives_the_husky_class_model_s_mass():
+    """--robot's help said 50 kg; the model's bodies weigh 56.58 kg (models/husky_class)."""
+    import mujoco
+
+    from cli import run
+
+    model = mujoco.MjModel.from_xml_path(str(ROOT / "models" / "husky_class" / "husky_class.xml"))
+    mass = float(model.body_mass.sum())
+    assert mass == pytest.approx(56.582, abs=1e-9)
+    help_text = next(a.help for a in _parser(run)._actions if a.dest == "robot")
+    assert f"husky-class: a {round(mass)} kg four-wheel skid-steer" in help_text
+
+
+def _parser(module):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return parser
