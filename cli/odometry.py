@@ -69,6 +69,8 @@ __all__ = ["ReadProgress", "TRACK_WIDTH_RANGE_M", "add_arguments", "main", "writ
 
 #: What --track-width accepts, m.
 TRACK_WIDTH_RANGE_M = (0.01, 100.0)
+#: The largest --metres-per-count, m: a count is a fraction of a turn, not metres of it.
+MAX_METRES_PER_COUNT = 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,13 +87,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--metres-per-count",
         metavar="M",
         required=True,
-        help="wheel travel per encoder count, m (> 0)",
+        help=f"wheel travel per encoder count, m (> 0, at most {MAX_METRES_PER_COUNT:g})",
     )
     parser.add_argument(
         "--track-width",
         metavar="B",
         default=None,
-        help="(effective) track width B, m (> 0); with --calibrate-track-width the geometric "
+        help=f"(effective) track width B, m ({TRACK_WIDTH_RANGE_M[0]:g}-"
+        f"{TRACK_WIDTH_RANGE_M[1]:g}); with --calibrate-track-width the geometric "
         f"track the fit is checked against ({PLAUSIBLE_TRACK_RATIO[0]:g}-"
         f"{PLAUSIBLE_TRACK_RATIO[1]:g}x)",
     )
@@ -281,7 +284,7 @@ def main(args: argparse.Namespace) -> int:
     rule = rule_named(args.rule)
     metres_per_count = _number("--metres-per-count", args.metres_per_count, low=0.0,
                                low_open=True, unit="m")
-    if metres_per_count > 1.0:
+    if metres_per_count > MAX_METRES_PER_COUNT:
         raise ValueError(f"--metres-per-count is a wheel's travel per count in m (the Pioneer "
                          f"AT: 7e-5); got {args.metres_per_count!r}")
     correction = _number("--correction", args.correction, low=0.0, high=1.0, unit="counts")

@@ -426,3 +426,28 @@ def test_a_steered_log_is_read_with_its_shares(tmp_path):
     assert out.returncode == 0, out.stderr
     pose = json.loads(out.stdout)
     assert pose["x"] == pytest.approx(0.2, abs=1e-12) and pose["y"] == pytest.approx(0.0)
+
+
+def test_the_help_states_the_ranges_the_options_take(log_path):
+    """--track-width's help said "> 0" while 0.01-100 m is what it takes; --metres-per-count's
+    "> 0" while at most 1 m is."""
+    import argparse
+
+    from cli import odometry as command
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    helps = {a.dest: a.help for a in parser._actions}
+    assert "m (0.01-100)" in helps["track_width"]
+    assert "m (> 0, at most 1)" in helps["metres_per_count"]
+    for mpc, width, refused in (("0.001", "0.01", None), ("0.001", "100", None),
+                                ("0.001", "0.0099", "--track-width"),
+                                ("0.001", "100.1", "--track-width"),
+                                ("1", "0.4", None),  # refused by the log's plausibility only
+                                ("1.001", "0.4", "--metres-per-count")):
+        out = odometry(log_path, "--rule", "er1", "--metres-per-count", mpc, "--track-width",
+                       width)
+        said = out.stderr.startswith(f"rover-sim odometry: error: {refused}") if refused else \
+            not out.stderr.startswith(("rover-sim odometry: error: --track-width",
+                                       "rover-sim odometry: error: --metres-per-count"))
+        assert said, (mpc, width, out.stderr)
