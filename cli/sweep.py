@@ -109,6 +109,7 @@ def with_robot(text: str, spec, value: str, where: str) -> str:
     ValueError if the spec sets the robot itself or the robot file is at fault."""
     import json
     import re
+    import tomllib
 
     from experiments.sweep.spec import canonical
     from rover_sim.robots import robot, robot_key
@@ -123,8 +124,24 @@ def with_robot(text: str, spec, value: str, where: str) -> str:
     line = f"robot = {json.dumps(str(key))}  # --robot"
     header = re.search(r"^\[fixed\][ \t]*(#.*)?$", text, flags=re.MULTILINE)
     if header is None:
-        return f"{text.rstrip()}\n\n[fixed]\n{line}\n"
-    return f"{text[:header.end()]}\n{line}{text[header.end():]}"
+        added = f"{text.rstrip()}\n\n[fixed]\n{line}\n"
+    else:
+        added = f"{text[:header.end()]}\n{line}{text[header.end():]}"
+    data = tomllib.loads(text)
+    data["fixed"] = {**(data.get("fixed") or {}), "robot": str(key)}
+    try:
+        if tomllib.loads(added) == data:
+            return added  # the spec's own text and comments, one line added
+    except tomllib.TOMLDecodeError:
+        pass  # [fixed] given another way (fixed = {...}): the spec written out again
+    from experiments.calibrate.set_file import toml_value
+
+    lines = [f"# {where} with --robot {value} in [fixed]", ""]
+    for table in ("grid", "fixed", "calibration"):
+        if data.get(table):
+            lines += [f"[{table}]", *(f"{json.dumps(k)} = {toml_value(v)}"
+                                      for k, v in data[table].items()), ""]
+    return "\n".join(lines)
 
 
 def rough_duration(seconds: float) -> str:

@@ -466,3 +466,22 @@ def test_a_record_that_is_no_finished_tasks_is_a_task_to_redo(tmp_path):
     assert sorted(store.finished(list(records))) == ["failed", "ok"]
     assert sorted(store.finished(["ok", "no_result"], kind=CALIBRATIONS)) == ["ok"]
     assert store.saved("ok") == run and store.saved("list") is None
+
+
+@pytest.mark.parametrize(("text", "fixed"), [
+    ('fixed = {path = "winding"}\n[grid]\nseed = [1]\n', {"path": "winding"}),  # inline table
+    ('[grid]\nseed = [1]\n[fixed.soil]\nbekker_n = 1.0\n', {"soil.bekker_n": 1.0}),
+    ('# mine\n[fixed]  # kept\npath = "winding"\n[grid]\nseed = [1]\n', {"path": "winding"}),
+])
+def test_robot_joins_the_fixed_table_however_the_spec_writes_it(text, fixed):
+    """--robot beside `fixed = {...}` once made the spec "not valid TOML: Cannot declare
+    ('fixed',) twice", blaming a valid spec; a [fixed] header keeps the spec's text."""
+    from cli.sweep import with_robot
+    from experiments.sweep.spec import read_spec
+
+    spec = read_spec(text, where="spec.toml")
+    out = with_robot(text, spec, "husky-class", "spec.toml")
+    assert read_spec(out, where="spec.toml").fixed == {**fixed, "robot": "husky-class"}
+    assert read_spec(out, where="spec.toml").grid == {"seed": [1]}
+    if "[fixed]  # kept" in text:
+        assert out.startswith('# mine\n[fixed]  # kept\nrobot = "husky-class"  # --robot\n')
