@@ -315,14 +315,24 @@ def write_manifest(directory: str | os.PathLike[str]) -> None:
 def add_to_manifest(directory: str | os.PathLike[str], rel: str) -> None:
     """Record one more file that rover-sim wrote into ``directory`` (e.g. a run's plot or
     recording, written after the run) in its manifest, so that ``force`` may replace the
-    directory later; nothing happens where the directory has no rover-sim manifest."""
-    directory = Path(directory)
-    files = read_manifest(directory)
-    if files is None:
-        return
-    path = directory / rel
-    files[Path(rel).as_posix()] = {"bytes": path.stat().st_size, "sha256": _sha256(path)}
-    write_json(directory / MANIFEST, {"written_by": WRITER, "files": dict(sorted(files.items()))})
+    directory later; nothing happens where the directory has no rover-sim manifest. An output
+    that holds ``directory`` (a reproduction's ``runs/NAME/``), its manifest listing
+    ``directory``'s, records the file and the changed manifest too, and so on upwards."""
+    home = Path(directory).resolve()
+    files = read_manifest(home)
+    changed = [home / rel]
+    while files is not None:
+        for path in changed:
+            files[path.relative_to(home).as_posix()] = {"bytes": path.stat().st_size,
+                                                        "sha256": _sha256(path)}
+        write_json(home / MANIFEST, {"written_by": WRITER, "files": dict(sorted(files.items()))})
+        changed.append(home / MANIFEST)
+        files = None
+        for outer in home.parents:  # the output up that lists this manifest, if any
+            listed = read_manifest(outer)
+            if listed is not None and changed[-1].relative_to(outer).as_posix() in listed:
+                home, files = outer, listed
+                break
 
 
 def read_manifest(directory: str | os.PathLike[str]) -> dict | None:

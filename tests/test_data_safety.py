@@ -100,6 +100,34 @@ def test_an_output_rover_sim_may_not_write_in_is_said_so(tmp_path, monkeypatch):
     assert not_ours(out, "run.json") == "runs/, a directory rover-sim may not empty"
 
 
+def test_a_file_added_to_a_run_inside_a_reproduction_is_the_reproduction_s_too(tmp_path):
+    """`rover-sim plot DIR/runs/NAME` recorded plot.png in the run's manifest only: the
+    reproduction's manifest then saw runs/NAME/plot.png "which rover-sim did not write" and
+    runs/NAME/manifest.json changed, so `reproduce --force` refused the reproduction."""
+    from rover_sim.atomic import add_to_manifest, write_manifest
+
+    outer = tmp_path / "user" / "reproduction"
+    run = outer / "runs" / "a"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text("{}")
+    write_manifest(run)
+    (outer / "results.json").write_text("{}")
+    write_manifest(outer)
+    (tmp_path / "user" / "notes.md").write_text("mine")  # a folder of the user's, no manifest
+    (run / "plot.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    add_to_manifest(run, "plot.png")
+    assert not_ours(run, "run.json") is None
+    assert not_ours(outer, "results.json") is None
+    listed = json.loads((outer / MANIFEST).read_text())["files"]
+    assert sorted(listed) == ["results.json", "runs/a/manifest.json", "runs/a/plot.png",
+                              "runs/a/run.json"]
+    assert sorted(p.name for p in (tmp_path / "user").iterdir()) == ["notes.md", "reproduction"]
+    alone = _output(tmp_path / "alone", {"run.json": "{}"})  # a run in no output: as before
+    (alone / "plot.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    add_to_manifest(alone, "plot.png")
+    assert not_ours(alone, "run.json") is None
+
+
 def test_force_replaces_only_an_output_of_the_same_kind(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     reproduction = _output(tmp_path / "reproduction", {"results.json": "{}"})
