@@ -105,11 +105,15 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         except ValueError as exc:
             raise ValueError(f"--robot: {exc}") from None
     overrides = {OPTION_PARAMETERS[option]: value for option, value in typed.items()}
-    settings = parse_sets(set_items(getattr(args, "set_file", None), args.set))
+    items = set_items(getattr(args, "set_file", None), args.set)
+    from_file = {item.partition("=")[0] for item in items[:len(items) - len(args.set)]}
+    settings = parse_sets(items)
     for key in settings:
         for option in typed:
             if canonical_name(key) == canonical_name(OPTION_PARAMETERS[option]):
-                raise ValueError(f"--set {key} and {option} set the same parameter: give one")
+                given = f"--set-file {args.set_file} ({key})" if key in from_file else \
+                    f"--set {key}"
+                raise ValueError(f"{given} and {option} set the same parameter: give one")
     overrides.update(settings)
     try:
         return RunConfig().with_overrides(overrides)

@@ -420,6 +420,19 @@ def test_a_set_file_that_gives_a_parameter_twice_is_one_line(tmp_path, name, con
     assert not (tmp_path / "r").exists()
 
 
+def test_a_set_file_and_an_option_of_one_parameter_name_the_file(tmp_path):
+    """It said "--set speed_mm_s and --speed set the same parameter": no --set was given."""
+    path = tmp_path / "p.json"
+    path.write_text('{"speed_mm_s": 100}')
+    result = rover_sim("run", "--path", "straight", "--speed", "200", "--out", tmp_path / "r",
+                       "--set-file", path)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim run: error: --set-file {path} (speed_mm_s) and --speed set the same "
+        "parameter: give one"]
+    assert not (tmp_path / "r").exists()
+
+
 def test_a_set_file_and_set_of_one_parameter_are_refused(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text("[soil]\nsand_depth_m = 0.025\n")
