@@ -186,6 +186,11 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs is not None:
         integer(args.jobs, "--jobs", low=1)
     seeds, robots = seed_list(args.seed), robot_list(args.robot)
+    for key in robots if args.steering is not None else ():  # named as --steering
+        try:
+            RunConfig().with_overrides({"robot": key, "steering": args.steering})
+        except ValueError as exc:
+            raise ValueError(f"--steering: {exc}") from None
     _, overrides = base_config(args.set, args.set_file)
     if args.address and args.executor != "ray":
         raise ValueError("--address is for --executor ray")

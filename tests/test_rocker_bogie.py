@@ -101,3 +101,14 @@ def test_reproduce_runs_the_paper_on_six_wheels(tmp_path):
     speeds = {r["speed_mm_s"] for r in data["table1"]}
     assert max(speeds) == 600.0  # the paper's 1500 mm/s run at the rover's top speed
     assert (out / "mechanism_slip_detection.png").is_file()
+
+
+def test_reproduce_names_the_steering_option_for_a_robot_without_steered_wheels(tmp_path):
+    """As `rover-sim run` says it (--steering: ...); reproduce said the library's words alone."""
+    out = _cli("reproduce", "--steering", "ackermann", "--robot", "rocker-bogie,pioneer-at",
+               "--out", str(tmp_path / "r"))
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.splitlines() == [
+        "rover-sim reproduce: error: --steering: steering 'ackermann' needs steered wheels; the "
+        "pioneer-at is skid-steered only (steering = skid)"]
+    assert list(tmp_path.iterdir()) == []
