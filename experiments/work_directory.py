@@ -84,11 +84,14 @@ def open_work(out: Path, settings: dict, *, force: bool = False,
         lock()
         try:
             earlier = json.loads((work / SETTINGS).read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            earlier = f"no {SETTINGS}"
         except (OSError, ValueError):
-            earlier = None
+            earlier = f"its {SETTINGS} is unreadable"
         if not isinstance(earlier, dict) or earlier.get("command") != "reproduce":
-            raise WorkError(out, work, f"exists and is not an unfinished reproduction (no "
-                                       f"{SETTINGS})", "move it away")
+            why = earlier if isinstance(earlier, str) else f"its {SETTINGS} is not a reproduction's"
+            raise WorkError(out, work, f"exists and is not an unfinished reproduction ({why})",
+                            "move it away")
         stray = _stray(work, _case_dirs(earlier))
         if stray is not None:
             raise WorkError(out, work, f"holds {stray}", "move it out, then rerun")

@@ -377,9 +377,20 @@ def test_a_directory_in_the_way_of_the_work_is_refused(tmp_path):
 
     (tmp_path / "repro.partial").mkdir()
     (tmp_path / "repro.partial" / "thesis.tex").write_text("mine")
-    with pytest.raises(ValueError, match="not an unfinished reproduction"):
+    with pytest.raises(ValueError, match=r"not an unfinished reproduction \(no settings.json\)"):
         open_work(tmp_path / "repro", SETTINGS, force=True)
     assert (tmp_path / "repro.partial" / "thesis.tex").read_text() == "mine"
+    # one that has a settings.json, but no reproduction's: said so, not "no settings.json"
+    for text, why in (("[]", "its settings.json is not a reproduction's"),
+                      ('{"command": "sweep"}', "its settings.json is not a reproduction's"),
+                      ("{cut", "its settings.json is unreadable")):
+        (tmp_path / "repro.partial" / "settings.json").write_text(text)
+        with pytest.raises(ValueError) as error:
+            open_work(tmp_path / "repro", SETTINGS, force=True)
+        assert error.value.describe("--out x", "--force") == (
+            f"--out x: {tmp_path / 'repro.partial'} exists and is not an unfinished reproduction "
+            f"({why}); move it away")
+        assert (tmp_path / "repro.partial" / "settings.json").read_text() == text
 
 
 def test_reproduce_force_keeps_a_reproduction_that_holds_notes(tmp_path):
