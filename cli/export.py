@@ -61,6 +61,10 @@ def main(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {args.out} is the run directory; choose a new one")
     if args.format == "mcap":
         print(write_mcap(files, args.out, force=args.force))
+        if args.out.resolve().parent == args.run_dir.resolve():  # as reproduce --export does
+            from rover_sim.atomic import add_to_manifest
+
+            add_to_manifest(args.run_dir, args.out.name)  # run --force may replace it still
         return 0
     written = write_tum(files, args.out, force=args.force)
     for path in written:

@@ -116,6 +116,10 @@ def main(args: argparse.Namespace) -> int:
         check_recording(args.save, force=args.force)
         print(rerun_view.build_recording(run_dir, args.save,
                                          trajectories=trajectories_of(run_dir)))
+        if args.save.resolve().parent == run_dir.resolve():  # as DIR/recording.rrd is
+            from rover_sim.atomic import add_to_manifest
+
+            add_to_manifest(run_dir, args.save.name)  # run --force may replace it still
         return 0
     rrd = rerun_view.recording_for(run_dir, lambda: trajectories_of(run_dir))
     if args.rrd_only:

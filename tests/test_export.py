@@ -198,3 +198,24 @@ def test_mcap_force_replaces_only_an_mcap_file(run_dir, mcap, tmp_path):
     assert notes.read_text() == "mine"
     wrong = rover_sim("export", run_dir, "--format", "mcap", "--out", tmp_path / "x.bag")
     assert wrong.returncode == 2 and "FILE.mcap" in wrong.stderr
+
+
+def test_a_bag_or_recording_saved_into_the_run_keeps_it_replaceable(tmp_path):
+    """`export RUN --format mcap --out RUN/run.mcap` and `view RUN --save RUN/mine.rrd` are
+    recorded in the run's manifest, as plot.png and reproduce --export's run.mcap are: `run
+    --force` refused the run as holding "mine.rrd, which rover-sim did not write"."""
+    from rover_sim.atomic import not_ours
+
+    run = tmp_path / "run"
+    fast = ["run", "--path", "straight", "--speed", "1500", "--out", run, "--quiet"]
+    assert rover_sim(*fast).returncode == 0
+    for command in (["export", run, "--format", "mcap", "--out", run / "run.mcap"],
+                    ["export", run, "--format", "mcap", "--out", run / "run.mcap", "--force"],
+                    ["view", run, "--save", run / "mine.rrd"]):
+        done = rover_sim(*command)
+        assert done.returncode == 0, done.stderr
+    assert not_ours(run, "run.json") is None
+    done = rover_sim(*fast, "--force")
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in run.iterdir()) == ["log.csv", "manifest.json", "model.xml",
+                                                     "run.json", "series.csv", "truth.csv"]
