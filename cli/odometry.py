@@ -63,10 +63,13 @@ from odometry.calibration import PLAUSIBLE_TRACK_RATIO, ImplausibleTrackWidth, f
 from odometry.dead_reckoning import dead_reckon
 from odometry.log import LogError, check_plausible, read_log
 from odometry.rules import DEFAULT_CORRECTION, Rule, apply_rule, rule_named
-from rover_sim.atomic import atomic_file, check_file_replaceable, check_writable
+from rover_sim.atomic import atomic_file, check_file_replaceable, check_writable, starts_with
+from rover_sim.errors import OutputNotOursError
 
 __all__ = ["ReadProgress", "TRACK_WIDTH_RANGE_M", "add_arguments", "main", "write_trajectory"]
 
+#: The first line of what --trajectory writes: the only file --force may replace there.
+TRAJECTORY_HEADER = b"t,x,y,theta\n"
 #: What --track-width accepts, m.
 TRACK_WIDTH_RANGE_M = (0.01, 100.0)
 #: The largest --metres-per-count, m: a count is a fraction of a turn, not metres of it.
@@ -114,9 +117,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="OUT.csv",
         default=None,
         help="also write the pose after every interval (CSV t,x,y,theta); an existing file "
-        "is replaced only with --force",
+        "is replaced only with --force, and only if it is such a trajectory",
     )
-    parser.add_argument("--force", action="store_true", help="let --trajectory replace a file")
+    parser.add_argument("--force", action="store_true",
+                        help="let --trajectory replace an earlier trajectory")
     bag = parser.add_argument_group("ROS 2 bags (LOG a bag; see above)")
     bag.add_argument("--joint-states", metavar="TOPIC", default=None,
                      help="the sensor_msgs/JointState topic of the wheels' angles")
@@ -191,6 +195,8 @@ def _check_trajectory(path: str, log_path: str, force: bool) -> None:
         if os.path.exists(log_path) and os.path.samefile(path, log_path):
             raise ValueError(f"--trajectory {path} is the input log")
     check_file_replaceable(path, force=force)  # never a device, a FIFO, a socket, a link
+    if os.path.exists(path) and not starts_with(path, (TRAJECTORY_HEADER,)):
+        raise OutputNotOursError(path, "exists and is not a trajectory (CSV t,x,y,theta)")
     check_writable(path)
 
 

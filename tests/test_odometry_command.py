@@ -240,9 +240,20 @@ def test_trajectory_never_replaces_the_log_or_an_existing_file(log_path, tmp_pat
     refused = odometry(log_path, *BASE, "--trajectory", other)
     assert refused.returncode == 2 and "--force" in refused.stderr
     assert other.read_text() == "keep"
-    replaced = odometry(log_path, *BASE, "--trajectory", other, "--force")
+    # --force replaces an earlier trajectory only, as plot's --force a PNG only: "keep" (or
+    # another run's log.csv, typed by mistake) was replaced
+    forced = odometry(log_path, *BASE, "--trajectory", other, "--force")
+    assert forced.returncode == 2, forced.stderr
+    assert forced.stderr.splitlines() == [
+        f"rover-sim odometry: error: --trajectory {other} exists and is not a trajectory (CSV "
+        "t,x,y,theta); not replaced, even with --force"]
+    assert other.read_text() == "keep"
+    earlier = tmp_path / "traj.csv"
+    assert odometry(log_path, *BASE, "--trajectory", earlier).returncode == 0
+    earlier.write_text(earlier.read_text().replace("0,0,0,0", "9,9,9,9", 1))
+    replaced = odometry(log_path, *BASE, "--trajectory", earlier, "--force")
     assert replaced.returncode == 0, replaced.stderr
-    assert other.read_text().startswith("t,x,y,theta")
+    assert earlier.read_text().splitlines()[:2] == ["t,x,y,theta", "0,0,0,0"]
 
 
 @pytest.mark.parametrize("args,needle", [
