@@ -174,7 +174,8 @@ def set_error(exc: ValueError, settings: dict) -> ValueError:
     its message starts with the parameter of one of ``settings``."""
     message = str(exc)
     for key in settings:
-        if message.startswith(f"{locate(key)[1]} "):
+        name = locate(key)[1]
+        if message.startswith((f"{name} ", f"{name}: ", f"{name}[")):  # a table's entry too
             return ValueError(f"--set {key}: {message}")
     return exc
 

@@ -298,3 +298,21 @@ def _parser(module):
     parser = argparse.ArgumentParser()
     module.add_arguments(parser)
     return parser
+
+
+@pytest.mark.parametrize(("setting", "words"), [
+    ('extra_friction_nm={"lf": -1}', "--set extra_friction_nm: extra_friction_nm['lf'] must be a "
+                                     "finite number >= 0 N m, got -1"),
+    ('extra_friction_nm={"zz": 0.1}', "--set extra_friction_nm: extra_friction_nm: unknown wheel "
+                                      "'zz'"),
+    ('body.tyre_radius_factors={"lf": 0}', "--set body.tyre_radius_factors: "
+                                           "tyre_radius_factors['lf'] must be a finite number"),
+])
+def test_a_bad_entry_of_a_table_parameter_names_its_set(tmp_path, setting, words):
+    """A table's entry (extra_friction_nm['lf']) was refused without the --set that gave it."""
+    result = _run("--path", "straight", "--speed", "100", "--set", setting, "--out",
+                  str(tmp_path / "r"))
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"rover-sim run: error: {words}"), lines
+    assert not (tmp_path / "r").exists()
