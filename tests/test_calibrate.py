@@ -64,6 +64,12 @@ def _param(key: str, low, high, extra: str = "") -> str:
      "set the same parameter"),
     ("[fixed]\nsand_depth_m = 0.02\n" + _param("sand_depth_m", 0.01, 0.03),
      "[fixed] and [params.sand_depth_m] set the same parameter"),
+    # it said "give it as reproduce's robots argument", which calibrate has none of
+    ('[fixed]\nrobot = "husky-class"\n' + _param("sand_depth_m", 0.01, 0.03),
+     "[fixed]: robot cannot be set (a study calibrates the Pioneer AT, the paper's robot, on "
+     "skid steering)"),
+    ('[fixed]\nsteering = "ackermann"\n' + _param("sand_depth_m", 0.01, 0.03),
+     "[fixed]: steering cannot be set (a study calibrates the Pioneer AT"),
 ])
 def test_a_bad_space_is_refused_naming_the_key(text, words):
     with pytest.raises(SpaceError) as info:

@@ -158,10 +158,15 @@ def _claim(key: str, table: str, seen: dict[str, str], where: str) -> None:
 
 def _build(overrides: dict[str, Any], where: str, what: str) -> None:
     """Refuse ``overrides`` that no run of the paper's experiment set can take."""
-    from experiments.reproduce import base_config
+    from experiments.reproduce import OverrideError, base_config
 
     try:
         base_config(overrides)
+    except OverrideError as exc:  # its words are reproduce's (its robots argument)
+        why = ("a study calibrates the Pioneer AT, the paper's robot, on skid steering"
+               if exc.argument else "the experiments set the path, speed, controller and "
+               "seeds themselves")
+        raise SpaceError(f"{where}: {what}: {exc.key} cannot be set ({why})") from None
     except ValueError as exc:
         raise SpaceError(f"{where}: {what}: {exc}") from None
 
