@@ -272,8 +272,10 @@ def _checked_run(run_dir: Path, info: dict, log: dict, truth: dict) -> dict:
     """{"info", "log", "truth"} of a run read from ``run_dir``, log.csv checked against the
     log contract, truth.csv for its columns and rows (``read_run``)."""
     _check_log(run_dir / "log.csv", log, info)
-    missing = [k for k in ("t", "x", "y", "yaw") if k not in truth]
-    if missing:
+    wheels = [k for k in log if k[:1] in ("l", "r") and not k.startswith("share_")]
+    missing = [k for k in ("t", "x", "y", "yaw", *(f"{c}_{w}" for c in ("angle", "slip")
+                                                   for w in wheels)) if k not in truth]
+    if missing:  # a wheel's too: the plot, the viewer and the evaluation read them
         raise ValueError(f"{run_dir / 'truth.csv'} has no column '{missing[0]}'")
     if len(truth["t"]) != len(log["t"]):
         raise ValueError(f"{run_dir / 'truth.csv'} has {len(truth['t'])} rows, log.csv "

@@ -99,7 +99,15 @@ DAMAGE = {
     "truth cut at a row's end": (lambda d: _cut(d / "truth.csv", 0.5, True),
                                  ": the file is cut short or damaged"),
     "no log.csv": (lambda d: (d / "log.csv").unlink(), "no log.csv"),
+    # plot's KeyError 'lf' traceback: a truth.csv of the pose alone, no wheel's angle or slip
+    "truth without wheels": (lambda d: _keep_columns(d / "truth.csv", 4),
+                             "truth.csv has no column 'angle_lf'"),
 }
+
+
+def _keep_columns(path, n):
+    path.write_text("".join(",".join(line.split(",")[:n]).rstrip("\n") + "\n"
+                            for line in path.read_text().splitlines()))
 
 
 @pytest.mark.parametrize("case", list(DAMAGE))
@@ -115,7 +123,7 @@ def test_the_run_reader_refuses_a_damaged_run_in_one_line(run_dir, tmp_path, cas
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("case", ["run.json {}", "nan count"])
+@pytest.mark.parametrize("case", ["run.json {}", "nan count", "truth without wheels"])
 def test_plot_and_view_refuse_a_damaged_run_in_one_line(run_dir, tmp_path, case):
     damage, message = DAMAGE[case]
     damaged = _damaged(run_dir, tmp_path, "damaged", damage)
