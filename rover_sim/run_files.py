@@ -265,6 +265,10 @@ def read_run(run_dir: Path, *, series: bool = True) -> dict:
                        read_csv(run_dir / "truth.csv", counts=False))
     if series and (run_dir / SERIES_FILE).is_file():
         out["series"] = read_csv(run_dir / SERIES_FILE, counts=False)
+        rows = len(out["series"].get("t", ()))
+        if rows != len(out["log"]["t"]):  # a row per log row: the viewer's plots share its time
+            raise ValueError(f"{run_dir / SERIES_FILE} has {rows} rows, log.csv "
+                             f"{len(out['log']['t'])}: one of them is cut short")
     return out
 
 

@@ -102,7 +102,14 @@ DAMAGE = {
     # plot's KeyError 'lf' traceback: a truth.csv of the pose alone, no wheel's angle or slip
     "truth without wheels": (lambda d: _keep_columns(d / "truth.csv", 4),
                              "truth.csv has no column 'angle_lf'"),
+    # view wrote a recording with its plots cut, RerunWarnings on stderr, exit 0
+    "series short": (lambda d: _keep_rows(d / "series.csv", 100),
+                     "series.csv has 99 rows, log.csv"),
 }
+
+
+def _keep_rows(path, n):
+    path.write_text("".join(path.read_text().splitlines(keepends=True)[:n]))
 
 
 def _keep_columns(path, n):
@@ -123,7 +130,8 @@ def test_the_run_reader_refuses_a_damaged_run_in_one_line(run_dir, tmp_path, cas
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("case", ["run.json {}", "nan count", "truth without wheels"])
+@pytest.mark.parametrize("case", ["run.json {}", "nan count", "truth without wheels",
+                                  "series short"])
 def test_plot_and_view_refuse_a_damaged_run_in_one_line(run_dir, tmp_path, case):
     damage, message = DAMAGE[case]
     damaged = _damaged(run_dir, tmp_path, "damaged", damage)
