@@ -39,6 +39,11 @@ def recording_for(run_dir: Path, trajectories: Callable[[], dict]) -> Path:
     ``trajectories()`` gives the paths to draw when it must be built."""
     existing = run_dir / RECORDING
     if existing.is_file():
+        from rover_sim.atomic import is_recording
+
+        if not is_recording(existing):  # never opened as one, nor replaced: not rover-sim's
+            raise ValueError(f"{existing} is not a Rerun recording; move it away, and a new one "
+                             "is built there")
         return existing
     if os.access(run_dir, os.W_OK | os.X_OK):
         from rover_sim.atomic import add_to_manifest

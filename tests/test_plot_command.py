@@ -153,3 +153,15 @@ def test_series_wheel_rates_are_read_as_rates_not_counts(run_dir):
     rate = files["series"]["rate_lf"]
     assert rate.dtype == np.float64 and np.any(rate != np.round(rate))
     assert files["log"]["lf"].dtype == np.int64
+
+
+def test_a_recording_rrd_that_is_no_recording_is_neither_opened_nor_replaced(run_dir, tmp_path):
+    """view returned DIR/recording.rrd whatever it held (the viewer then opened a text file)."""
+    damaged = _damaged(run_dir, tmp_path, "damaged", lambda d: (d / "recording.rrd").write_text(
+        "my notes"))
+    out = rover_sim("view", damaged, "--rrd-only")
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.splitlines() == [
+        f"rover-sim view: error: {damaged / 'recording.rrd'} is not a Rerun recording; move it "
+        "away, and a new one is built there"]
+    assert (damaged / "recording.rrd").read_text() == "my notes"
