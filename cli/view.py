@@ -105,6 +105,9 @@ def main(args: argparse.Namespace) -> int:
              if getattr(args, n) is not None]
     if given and not args.web:
         raise ValueError(f"{' and '.join(given)}: only with --web (where the web viewer listens)")
+    if args.force and args.save is None:  # it rebuilt nothing: DIR/recording.rrd was opened
+        raise ValueError(f"--force: only with --save FILE.rrd (it lets --save replace one); to "
+                         f"rebuild {run_dir / 'recording.rrd'}, remove it")
     address = viewer.WebAddress(args.bind or DEFAULT_BIND, args.port or WEB_PORT,
                                     args.grpc_port or GRPC_PORT) if args.web else None
     check_run_dir(run_dir)

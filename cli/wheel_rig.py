@@ -109,6 +109,9 @@ def main(args: argparse.Namespace) -> int:
     from rover_sim.wheel_rig import RigConfig, physics_step, pioneer_wheel, run_rig
 
     values = slips(args.slip)
+    if args.force and args.out is None:
+        raise ValueError("--force: only with --out DIR (it lets a list's curves replace an "
+                         "earlier one's)")
     if len(values) == 1 and args.out is not None:
         raise ValueError(f"--out {args.out}: only with a list of slips (--slip 0,0.1,0.2), "
                          "whose curves it holds; one slip's result is printed")

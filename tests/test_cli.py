@@ -216,3 +216,22 @@ def test_an_empty_name_is_said_as_such(tmp_path):
         assert out.returncode == 2, out.stderr
         assert out.stderr.splitlines() == [line]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.toml"]
+
+
+def test_force_without_the_output_it_lets_replace_is_refused(tmp_path):
+    """`view DIR --force` opened the old DIR/recording.rrd (nothing was rebuilt) and
+    `wheel-rig --slip 0.1 --force` ignored it; both exited 0."""
+    run = tmp_path / "run"
+    run.mkdir()
+    cases = [
+        (["view", str(run), "--force"], "rover-sim view: error: --force: only with --save "
+         f"FILE.rrd (it lets --save replace one); to rebuild {run / 'recording.rrd'}, remove it"),
+        (["wheel-rig", "--load-n", "64", "--slip", "0.1", "--force", "--json"],
+         "rover-sim wheel-rig: error: --force: only with --out DIR (it lets a list's curves "
+         "replace an earlier one's)"),
+    ]
+    for args, line in cases:
+        out = _cli(*args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.splitlines() == [line] and out.stdout == ""
+    assert list(run.iterdir()) == []
