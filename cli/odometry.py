@@ -63,12 +63,17 @@ from odometry.calibration import PLAUSIBLE_TRACK_RATIO, ImplausibleTrackWidth, f
 from odometry.dead_reckoning import dead_reckon
 from odometry.log import LogError, check_plausible, read_log
 from odometry.rules import DEFAULT_CORRECTION, Rule, apply_rule, rule_named
-from rover_sim.atomic import atomic_file, check_file_replaceable, check_writable
+from rover_sim.atomic import atomic_file, check_file_replaceable, check_writable, starts_with
+from rover_sim.errors import OutputNotOursError
 
 __all__ = ["ReadProgress", "TRACK_WIDTH_RANGE_M", "add_arguments", "main", "write_trajectory"]
 
+#: The first line of what --trajectory writes: the only file --force may replace there.
+TRAJECTORY_HEADER = b"t,x,y,theta\n"
 #: What --track-width accepts, m.
 TRACK_WIDTH_RANGE_M = (0.01, 100.0)
+#: The largest --metres-per-count, m: a count is a fraction of a turn, not metres of it.
+MAX_METRES_PER_COUNT = 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,13 +90,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--metres-per-count",
         metavar="M",
         required=True,
-        help="wheel travel per encoder count, m (> 0)",
+        help=f"wheel travel per encoder count, m (> 0, at most {MAX_METRES_PER_COUNT:g})",
     )
     parser.add_argument(
         "--track-width",
         metavar="B",
         default=None,
-        help="(effective) track width B, m (> 0); with --calibrate-track-width the geometric "
+        help=f"(effective) track width B, m ({TRACK_WIDTH_RANGE_M[0]:g}-"
+        f"{TRACK_WIDTH_RANGE_M[1]:g}); with --calibrate-track-width the geometric "
         f"track the fit is checked against ({PLAUSIBLE_TRACK_RATIO[0]:g}-"
         f"{PLAUSIBLE_TRACK_RATIO[1]:g}x)",
     )
@@ -111,9 +117,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="OUT.csv",
         default=None,
         help="also write the pose after every interval (CSV t,x,y,theta); an existing file "
-        "is replaced only with --force",
+        "is replaced only with --force, and only if it is such a trajectory",
     )
-    parser.add_argument("--force", action="store_true", help="let --trajectory replace a file")
+    parser.add_argument("--force", action="store_true",
+                        help="let --trajectory replace an earlier trajectory")
     bag = parser.add_argument_group("ROS 2 bags (LOG a bag; see above)")
     bag.add_argument("--joint-states", metavar="TOPIC", default=None,
                      help="the sensor_msgs/JointState topic of the wheels' angles")
@@ -144,6 +151,13 @@ def _read_input(args: argparse.Namespace):
         if given:
             raise ValueError(f"{given[0]}: only with a ROS 2 bag, whose --joint-states names "
                              "the wheels' topic")
+        if os.path.isdir(args.log) and os.path.isfile(os.path.join(args.log, "log.csv")):
+            raise ValueError(f"{args.log} is a run directory: give its log, "
+                             f"{os.path.join(args.log, 'log.csv')}")
+        if os.path.isdir(args.log) and not os.path.isfile(os.path.join(args.log,
+                                                                       "metadata.yaml")):
+            raise ValueError(f"{args.log} is a directory, neither a log (LOG.csv) nor a ROS 2 "
+                             "bag (no metadata.yaml)")
         if _is_bag(args.log):
             raise ValueError(f"{args.log} is a ROS 2 bag: give --joint-states TOPIC, --wheel "
                              "NAME=JOINT per wheel, --imu TOPIC, --counts-per-rev N and "
@@ -163,7 +177,12 @@ def _read_input(args: argparse.Namespace):
                                           low_open=True, unit="counts"),
                    sample_rate_hz=_number("--sample-rate", args.sample_rate, low=0.0,
                                           low_open=True, unit="Hz"))
-    return read_bag(args.log, spec)
+    try:
+        return read_bag(args.log, spec)
+    except BagError as exc:  # the rate asked for, beyond what the bag's span may be sampled to
+        if str(exc).startswith("a sample rate of "):
+            raise ValueError(f"--sample-rate {args.sample_rate}: {exc}") from None
+        raise
 
 
 def _check_trajectory(path: str, log_path: str, force: bool) -> None:
@@ -176,6 +195,8 @@ def _check_trajectory(path: str, log_path: str, force: bool) -> None:
         if os.path.exists(log_path) and os.path.samefile(path, log_path):
             raise ValueError(f"--trajectory {path} is the input log")
     check_file_replaceable(path, force=force)  # never a device, a FIFO, a socket, a link
+    if os.path.exists(path) and not starts_with(path, (TRAJECTORY_HEADER,)):
+        raise OutputNotOursError(path, "exists and is not a trajectory (CSV t,x,y,theta)")
     check_writable(path)
 
 
@@ -264,10 +285,12 @@ def main(args: argparse.Namespace) -> int:
     """Run the subcommand: print the final pose as JSON; raise ValueError on bad input."""
     if args.rule is None:
         raise ValueError("--rule is required (choose from " + ", ".join(Rule) + ")")
+    if not args.log.strip():  # `rover-sim odometry "$LOG"` with LOG unset
+        raise ValueError("LOG is an empty name: give the log's path")
     rule = rule_named(args.rule)
     metres_per_count = _number("--metres-per-count", args.metres_per_count, low=0.0,
                                low_open=True, unit="m")
-    if metres_per_count > 1.0:
+    if metres_per_count > MAX_METRES_PER_COUNT:
         raise ValueError(f"--metres-per-count is a wheel's travel per count in m (the Pioneer "
                          f"AT: 7e-5); got {args.metres_per_count!r}")
     correction = _number("--correction", args.correction, low=0.0, high=1.0, unit="counts")

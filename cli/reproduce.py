@@ -35,7 +35,7 @@ DIR then holds:
                 with and without, the mechanism beside what the paper implies, the figures.
   fig7_effectiveness.png, fig8_baseline_winding.png, fig9_table1_errors.png,
   fig10_expert_rule_2.png, mechanism_heading_error.png, mechanism_over_count.png,
-  mechanism_slip_turn_rate.png, mechanism_slip_pattern.png
+  mechanism_slip_turn_rate.png, mechanism_slip_pattern.png, mechanism_slip_detection.png
   runs/NAME/    each run's log.csv, truth.csv, series.csv, model.xml, run.json, manifest.json
                 (with --export mcap also run.mcap, the run's ROS 2 bag).
   settings.json the seeds, --smoke and --set this reproduction was made with.
@@ -61,9 +61,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from checks import integer
-from cli.run import set_error, set_items
+from cli.run import names, parse_sets, set_error, set_items
 from experiments.reproduce import EXPORTS, cases_of, finish, write_results
-from rover_sim.config import RunConfig, parse_set_options
+from rover_sim.config import RunConfig
 from rover_sim.robots import PIONEER_AT, Steering, robot, robot_key
 
 MAX_SEEDS = 100
@@ -83,7 +83,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "husky-class, or any robot's file PATH/robot.toml; a list "
                         "(pioneer-at,rocker-bogie) reproduces each into DIR/NAME/ and "
                         "compares them, claim by claim, in DIR/summary.md")
-    p.add_argument("--steering", default=None, choices=list(Steering),
+    p.add_argument("--steering", default=None, choices=names(Steering),
                    help="skid (default: wheels straight, the paper's case) or ackermann (robots "
                         "with steered wheels)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
@@ -136,7 +136,7 @@ def base_config(items: list[str], set_file: Path | None = None) -> tuple[RunConf
 
     every = set_items(set_file, items)
     from_file = {item.partition("=")[0] for item in every[:len(every) - len(items)]}
-    overrides = parse_set_options(every)
+    overrides = parse_sets(every)
 
     def given(key: str) -> str:
         return f"--set-file {set_file}: {key}" if key in from_file else f"--set {key}"
@@ -186,6 +186,11 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs is not None:
         integer(args.jobs, "--jobs", low=1)
     seeds, robots = seed_list(args.seed), robot_list(args.robot)
+    for key in robots if args.steering is not None else ():  # named as --steering
+        try:
+            RunConfig().with_overrides({"robot": key, "steering": args.steering})
+        except ValueError as exc:
+            raise ValueError(f"--steering: {exc}") from None
     _, overrides = base_config(args.set, args.set_file)
     if args.address and args.executor != "ray":
         raise ValueError("--address is for --executor ray")

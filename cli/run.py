@@ -43,20 +43,26 @@ OPTION_PARAMETERS = {"--path": "path", "--speed": "speed_mm_s", "--controller": 
                      "--robot": "robot", "--steering": "steering"}
 
 
+def names(choices) -> list[str]:
+    """An enum's values as plain strings, so that argparse's "invalid choice" line lists them
+    as 'straight', not as <PathName.STRAIGHT: 'straight'>."""
+    return [str(choice) for choice in choices]
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, metavar="ROBOT",
                    help="pioneer-at: the paper's beltless Pioneer AT (default); rocker-bogie: a "
                    "FIDO-class six-wheel rover; husky-class: a 57 kg four-wheel skid-steer; or "
                    "any robot's file PATH/robot.toml (README \"Robot files\")")
-    p.add_argument("--steering", default=None, choices=list(Steering),
+    p.add_argument("--steering", default=None, choices=names(Steering),
                    help="skid: wheels straight, turning by the sides' speed difference (default; "
                    "the paper's case); ackermann: every wheel steered about one centre "
                    "(robots with steered wheels)")
-    p.add_argument("--path", required=True, choices=list(PathName), help="straight (10 m) or "
+    p.add_argument("--path", required=True, choices=names(PathName), help="straight (10 m) or "
                    "winding (~11.2 m zig-zag for 10 m of progress, Figure 6)")
     p.add_argument("--speed", required=True, type=float, metavar="MM_PER_S",
                    help="commanded speed in mm/s, 50-1500 (Table I)")
-    p.add_argument("--controller", default=None, choices=[*ControllerName, P2OS],
+    p.add_argument("--controller", default=None, choices=[*names(ControllerName), P2OS],
                    help="pid: independent per-wheel PID (the paper's conventional controller); "
                    "ccc: cross-coupled control; p2os: the Pioneer's own firmware servo (5 ms "
                    "KP/KV/KI PID, TRANSACC profile, stall monitor; --set trans_kp=...). "
@@ -91,12 +97,23 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The run's configuration: the options, then --set; a parameter set twice is refused."""
     typed = {option: value for option in OPTION_PARAMETERS
              if (value := getattr(args, option.lstrip("-"))) is not None}
+    if args.robot is not None:  # named as --robot, as reproduce and sweep name it
+        from rover_sim.robots import robot
+
+        try:
+            robot(args.robot)
+        except ValueError as exc:
+            raise ValueError(f"--robot: {exc}") from None
     overrides = {OPTION_PARAMETERS[option]: value for option, value in typed.items()}
-    settings = parse_set_options(set_items(getattr(args, "set_file", None), args.set))
+    items = set_items(getattr(args, "set_file", None), args.set)
+    from_file = {item.partition("=")[0] for item in items[:len(items) - len(args.set)]}
+    settings = parse_sets(items)
     for key in settings:
         for option in typed:
             if canonical_name(key) == canonical_name(OPTION_PARAMETERS[option]):
-                raise ValueError(f"--set {key} and {option} set the same parameter: give one")
+                given = f"--set-file {args.set_file} ({key})" if key in from_file else \
+                    f"--set {key}"
+                raise ValueError(f"{given} and {option} set the same parameter: give one")
     overrides.update(settings)
     try:
         return RunConfig().with_overrides(overrides)
@@ -106,6 +123,27 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
             if message.startswith(f"{key} ") and key not in settings and option in typed:
                 raise ValueError(f"{option}: {message}") from None
         raise set_error(exc, settings) from None
+
+
+def parse_sets(items: list[str]) -> dict:
+    """``parse_set_options(items)``, an unknown or ambiguous key named as the ``--set`` that
+    gave it, with the closest parameter name: ``--set bekker: unknown parameter 'bekker' (did
+    you mean 'bekker_n'?)``."""
+    import difflib
+
+    from rover_sim.config import parameter_names
+
+    for item in items:
+        key, sep, _ = item.partition("=")
+        if not sep or not key:
+            continue  # parse_set_options names it
+        try:
+            canonical_name(key)
+        except ValueError as exc:
+            close = difflib.get_close_matches(key, parameter_names(), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close and "unknown" in str(exc) else ""
+            raise ValueError(f"--set {key}: {exc}{hint}") from None
+    return parse_set_options(items)
 
 
 def set_items(path: Path | None, items: list[str]) -> list[str]:
@@ -136,7 +174,8 @@ def set_error(exc: ValueError, settings: dict) -> ValueError:
     its message starts with the parameter of one of ``settings``."""
     message = str(exc)
     for key in settings:
-        if message.startswith(f"{locate(key)[1]} "):
+        name = locate(key)[1]
+        if message.startswith((f"{name} ", f"{name}: ", f"{name}[")):  # a table's entry too
             return ValueError(f"--set {key}: {message}")
     return exc
 

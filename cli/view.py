@@ -105,6 +105,9 @@ def main(args: argparse.Namespace) -> int:
              if getattr(args, n) is not None]
     if given and not args.web:
         raise ValueError(f"{' and '.join(given)}: only with --web (where the web viewer listens)")
+    if args.force and args.save is None:  # it rebuilt nothing: DIR/recording.rrd was opened
+        raise ValueError(f"--force: only with --save FILE.rrd (it lets --save replace one); to "
+                         f"rebuild {run_dir / 'recording.rrd'}, remove it")
     address = viewer.WebAddress(args.bind or DEFAULT_BIND, args.port or WEB_PORT,
                                     args.grpc_port or GRPC_PORT) if args.web else None
     check_run_dir(run_dir)
@@ -116,6 +119,10 @@ def main(args: argparse.Namespace) -> int:
         check_recording(args.save, force=args.force)
         print(rerun_view.build_recording(run_dir, args.save,
                                          trajectories=trajectories_of(run_dir)))
+        if args.save.resolve().parent == run_dir.resolve():  # as DIR/recording.rrd is
+            from rover_sim.atomic import add_to_manifest
+
+            add_to_manifest(run_dir, args.save.name)  # run --force may replace it still
         return 0
     rrd = rerun_view.recording_for(run_dir, lambda: trajectories_of(run_dir))
     if args.rrd_only:

@@ -41,9 +41,13 @@ import json
 import sys
 from pathlib import Path
 
-from cli.run import set_error
-from rover_sim.config import ALIASES, parse_set_options, section_from_dict
+from cli.run import parse_sets, set_error
+from rover_sim.config import ALIASES, section_from_dict
 from rover_sim.soil.presets import PRESETS, SoilConfig
+
+#: The RigConfig fields an option of the same name (--load-n, --slip, ...) gives.
+OPTION_FIELDS = ("load_n", "slip", "slip_angle_deg", "radius_m", "width_m", "speed_mm_s",
+                 "passes")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -86,7 +90,7 @@ def slips(text: str) -> list[float]:
 def soil_from_args(args: argparse.Namespace) -> SoilConfig:
     """The rig's sand: --soil and the soil parameters of --set (``friction`` too, the sand's
     friction coefficient: ``rover_sim.config.ALIASES``)."""
-    overrides = parse_set_options(args.set)
+    overrides = parse_sets(args.set)
     fields = set(SoilConfig.__dataclass_fields__) - {"preset"}
     words = {alias for alias, to in ALIASES.items() if to.section == "soil"}
     for key in overrides:
@@ -105,10 +109,29 @@ def main(args: argparse.Namespace) -> int:
     from rover_sim.wheel_rig import RigConfig, physics_step, pioneer_wheel, run_rig
 
     values = slips(args.slip)
+    if args.force and args.out is None:
+        raise ValueError("--force: only with --out DIR (it lets a list's curves replace an "
+                         "earlier one's)")
+    if len(values) == 1 and args.out is not None:
+        raise ValueError(f"--out {args.out}: only with a list of slips (--slip 0,0.1,0.2), "
+                         "whose curves it holds; one slip's result is printed")
     soil = soil_from_args(args)
-    configs = [RigConfig(soil=soil, load_n=args.load_n, slip=s, slip_angle_deg=args.slip_angle_deg,
-                         radius_m=args.radius_m, width_m=args.width_m,
-                         speed_mm_s=args.speed_mm_s, passes=args.passes) for s in values]
+    try:
+        configs = [RigConfig(soil=soil, load_n=args.load_n, slip=s,
+                             slip_angle_deg=args.slip_angle_deg, radius_m=args.radius_m,
+                             width_m=args.width_m, speed_mm_s=args.speed_mm_s,
+                             passes=args.passes) for s in values]
+    except ValueError as exc:  # name the option the user typed, beside the parameter
+        field = str(exc).split(" ", 1)[0]
+        if field in OPTION_FIELDS:
+            raise ValueError(f"--{field.replace('_', '-')}: {exc}") from None
+        raise
+    if len(values) > 1:
+        from rover_sim.run_files import check_out_dir
+
+        if args.out is None:
+            raise ValueError("a list of slips writes curves: give --out DIR")
+        check_out_dir(args.out, force=args.force, marker="curves.csv")
     radius = args.radius_m or pioneer_wheel()[0]
     for config in configs:  # every slip checked before the first runs
         step = physics_step(config, radius)
@@ -116,12 +139,6 @@ def main(args: argparse.Namespace) -> int:
             steps = config.passes * config.length_m / (config.speed_mm_s / 1000) / step
             print(f"slip {config.slip:g}: the wheel spins fast; the rig steps at "
                   f"{step * 1e6:.3g} us to resolve it ({steps:.3g} steps)", file=sys.stderr)
-    if len(values) > 1:
-        from rover_sim.run_files import check_out_dir
-
-        if args.out is None:
-            raise ValueError("a list of slips writes curves: give --out DIR")
-        check_out_dir(args.out, force=args.force, marker="curves.csv")
     results = []
     for config in configs:
         results.append(run_rig(config))

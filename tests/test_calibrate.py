@@ -64,6 +64,12 @@ def _param(key: str, low, high, extra: str = "") -> str:
      "set the same parameter"),
     ("[fixed]\nsand_depth_m = 0.02\n" + _param("sand_depth_m", 0.01, 0.03),
      "[fixed] and [params.sand_depth_m] set the same parameter"),
+    # it said "give it as reproduce's robots argument", which calibrate has none of
+    ('[fixed]\nrobot = "husky-class"\n' + _param("sand_depth_m", 0.01, 0.03),
+     "[fixed]: robot cannot be set (a study calibrates the Pioneer AT, the paper's robot, on "
+     "skid steering)"),
+    ('[fixed]\nsteering = "ackermann"\n' + _param("sand_depth_m", 0.01, 0.03),
+     "[fixed]: steering cannot be set (a study calibrates the Pioneer AT"),
 ])
 def test_a_bad_space_is_refused_naming_the_key(text, words):
     with pytest.raises(SpaceError) as info:
@@ -352,8 +358,26 @@ def test_a_finished_study_is_not_rerun_and_other_settings_are_refused(smoke_stud
     assert "calibrate: trial" not in again.stderr and len(_trials(out)) == 2
     other = rover_sim("calibrate", space, "--out", out, "--trials", "2", "--seeds", "1,2",
                       "--smoke")
-    assert other.returncode == 2 and "holds a study of other settings (seeds differ)" in \
-        other.stderr and other.stderr.count("\n") == 1
+    assert other.returncode == 2 and "holds a study of other settings (seeds 1 there, 1,2 " \
+        "given)" in other.stderr and other.stderr.count("\n") == 1
+
+
+def test_a_study_of_other_settings_is_refused_saying_each_setting_there_and_given(tmp_path):
+    """A resume with other settings names each, with the study's value and the one given (it
+    said "run_set differ": neither --smoke nor what the study was made with)."""
+    from experiments.calibrate.study import StudyDirError, open_dir, study_settings
+
+    out = tmp_path / "study"
+    assert open_dir(out, study_settings("[params]\n", [1], "tpe", "smoke")) is False
+    before = (out / "study.json").read_bytes()
+    assert open_dir(out, study_settings("[params]\n", [1], "tpe", "smoke")) is True
+    with pytest.raises(StudyDirError) as error:
+        open_dir(out, study_settings("[other]\n", [1, 2], "cmaes", "reduced"))
+    assert error.value.describe("--out x") == (
+        "--out x holds a study of other settings (seeds 1 there, 1,2 given; sampler tpe there, "
+        "cmaes given; run set smoke there, reduced given; another space, its text in "
+        "study.json); give the same ones to continue it, or a new directory")
+    assert (out / "study.json").read_bytes() == before
 
 
 def test_run_takes_the_best_point_as_a_set_file(smoke_study, tmp_path):
@@ -383,6 +407,36 @@ def test_a_bad_set_file_is_one_line(tmp_path, content, words):
         assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
         assert f"--set-file {path}: {words}" in result.stderr
     assert not (tmp_path / "r").exists() and not (tmp_path / "rp.partial").exists()
+
+
+@pytest.mark.parametrize(("name", "content", "key"), [
+    ("p.json", '{"bekker_n": 1.0, "bekker_n": 1.2}', "bekker_n"),  # json.loads kept the last
+    ("p.json", '{"soil": {"bekker_n": 1.0, "bekker_n": 1.2}}', "bekker_n"),
+    ("p.toml", '"soil.bekker_n" = 1.2\n[soil]\nbekker_n = 1.0\n', "soil.bekker_n"),
+])
+def test_a_set_file_that_gives_a_parameter_twice_is_one_line(tmp_path, name, content, key):
+    """A key given twice is refused as --set refuses it, not the last value silently kept."""
+    path = tmp_path / name
+    path.write_text(content)
+    result = rover_sim("run", "--path", "straight", "--speed", "200", "--out", tmp_path / "r",
+                       "--set-file", path)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim run: error: --set-file {path}: {key} is given twice"]
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_set_file_and_an_option_of_one_parameter_name_the_file(tmp_path):
+    """It said "--set speed_mm_s and --speed set the same parameter": no --set was given."""
+    path = tmp_path / "p.json"
+    path.write_text('{"speed_mm_s": 100}')
+    result = rover_sim("run", "--path", "straight", "--speed", "200", "--out", tmp_path / "r",
+                       "--set-file", path)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim run: error: --set-file {path} (speed_mm_s) and --speed set the same "
+        "parameter: give one"]
+    assert not (tmp_path / "r").exists()
 
 
 def test_a_set_file_and_set_of_one_parameter_are_refused(tmp_path):
@@ -495,3 +549,44 @@ def test_a_sweep_refuses_a_set_file_that_repeats_its_spec_in_one_line(tmp_path):
     assert f"--set-file {params}: soil.sand_depth_m is also in {spec}'s [fixed]" in \
         result.stderr
     assert not (tmp_path / "sweep").exists()
+
+
+@pytest.mark.parametrize(("line", "error"), [
+    ("garbage", "line 1 is not an Optuna operation"),  # Optuna appended after it
+    ('{"junk": 1}', "line 1 is not an Optuna operation"),  # KeyError: a traceback
+    ('{"op_code": "0"}', "line 1 is not an Optuna operation"),
+    ('{"op_code": 99}', "AssertionError: Should not reach."),  # Optuna's replay; a traceback
+])
+def test_a_journal_optuna_cannot_read_is_one_line_and_kept(tmp_path, line, error):
+    from experiments.calibrate.study import study_settings
+
+    space = tmp_path / "space.toml"
+    text = '[params.bekker_n]\nlow = 0.5\nhigh = 1.0\nsource = "test"\n'
+    space.write_text(text)
+    out = tmp_path / "study"
+    out.mkdir()
+    (out / "study.json").write_text(json.dumps(study_settings(text, [1], "tpe", "smoke")))
+    (out / "journal.log").write_text(line + "\n")
+    result = rover_sim("calibrate", space, "--out", out, "--trials", "1", "--seeds", "1",
+                       "--smoke")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim calibrate: error: --out {out} holds a journal.log that Optuna cannot read "
+        f"({error}); give a new directory"]
+    assert (out / "journal.log").read_text() == line + "\n"
+
+
+def test_a_study_json_that_is_no_object_is_one_line(tmp_path):
+    """study.json holding [] once reached settings.get: AttributeError, a traceback."""
+    space = tmp_path / "space.toml"
+    space.write_text('[params.bekker_n]\nlow = 0.5\nhigh = 1.0\nsource = "test"\n')
+    out = tmp_path / "study"
+    out.mkdir()
+    (out / "study.json").write_text("[]")
+    result = rover_sim("calibrate", space, "--out", out, "--trials", "1", "--seeds", "1",
+                       "--smoke")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [
+        f"rover-sim calibrate: error: --out {out} holds a study.json that is no study's (not an "
+        "object); give a new directory"]
+    assert (out / "study.json").read_text() == "[]"

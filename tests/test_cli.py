@@ -156,3 +156,82 @@ def test_output_errors_survive_pickling_whole():
         assert type(back) is type(error) and str(back) == str(error)
         assert (back.path, back.reason, back.remedy) == (error.path, error.reason, error.remedy)
         assert back.describe("--out x", "--force") == error.describe("--out x", "--force")
+
+
+def test_an_unknown_choice_lists_the_names_a_user_types():
+    """argparse's "invalid choice" line lists the choices by repr: the enums' (PathName,
+    ControllerName, Steering) once read <PathName.STRAIGHT: 'straight'>."""
+    fast = ["--speed", "100", "--out", "unused"]
+    cases = [
+        (["run", "--path", "curvy", *fast], "argument --path: invalid choice: 'curvy' (choose "
+         "from 'straight', 'winding')"),
+        (["run", "--path", "straight", "--controller", "mpc", *fast], "argument --controller: "
+         "invalid choice: 'mpc' (choose from 'pid', 'ccc', 'p2os')"),
+        (["run", "--path", "straight", "--steering", "tank", *fast], "argument --steering: "
+         "invalid choice: 'tank' (choose from 'skid', 'ackermann')"),
+        (["reproduce", "--steering", "tank"], "argument --steering: invalid choice: 'tank' "
+         "(choose from 'skid', 'ackermann')"),
+    ]
+    for args, words in cases:
+        out = _cli(*args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.strip().splitlines() == [
+            f"rover-sim {args[0]}: error: {words} (see --help)"]
+
+
+def test_the_help_says_what_the_reproduction_writes_and_takes():
+    """`rover-sim reproduce --help` lists every figure experiments/figures.py writes (it
+    missed mechanism_slip_detection.png); `rover-sim --help` gives the README's time for a
+    reproduction (it said about a minute, the README about 15 s)."""
+    import re
+    from pathlib import Path
+
+    from cli import main, reproduce
+
+    root = Path(__file__).resolve().parents[1]
+    figures = set(re.findall(r'"([a-z0-9_]+\.png)"', (root / "experiments" / "figures.py")
+                             .read_text()))
+    assert len(figures) == 9
+    assert sorted(f for f in figures if f not in " ".join(reproduce.__doc__.split())) == []
+    readme = re.search(r"rover-sim reproduce +# the paper, (about \d+ s on 2 cores)",
+                       (root / "README.md").read_text())
+    assert readme is not None and f"(the paper, {readme[1]})" in main.DESCRIPTION
+
+
+def test_an_empty_name_is_said_as_such(tmp_path):
+    """`rover-sim odometry "$LOG"` with LOG unset said ": no such file"; a sweep's empty spec
+    ": cannot read the spec (Is a directory)", its empty --out "--out  is not empty"."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[grid]\nseed = [1]\n")
+    cases = [
+        (["odometry", "", "--rule", "er1", "--metres-per-count", "7e-5", "--track-width", "0.4"],
+         "rover-sim odometry: error: LOG is an empty name: give the log's path"),
+        (["sweep", "", "--out", str(tmp_path / "s")],
+         "rover-sim sweep: error: SPEC.toml is an empty name: give the spec's path"),
+        (["sweep", str(spec), "--out", ""],
+         "rover-sim sweep: error: --out is an empty name: give the output directory's path"),
+    ]
+    for args, line in cases:
+        out = _cli(*args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.splitlines() == [line]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.toml"]
+
+
+def test_force_without_the_output_it_lets_replace_is_refused(tmp_path):
+    """`view DIR --force` opened the old DIR/recording.rrd (nothing was rebuilt) and
+    `wheel-rig --slip 0.1 --force` ignored it; both exited 0."""
+    run = tmp_path / "run"
+    run.mkdir()
+    cases = [
+        (["view", str(run), "--force"], "rover-sim view: error: --force: only with --save "
+         f"FILE.rrd (it lets --save replace one); to rebuild {run / 'recording.rrd'}, remove it"),
+        (["wheel-rig", "--load-n", "64", "--slip", "0.1", "--force", "--json"],
+         "rover-sim wheel-rig: error: --force: only with --out DIR (it lets a list's curves "
+         "replace an earlier one's)"),
+    ]
+    for args, line in cases:
+        out = _cli(*args)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.splitlines() == [line] and out.stdout == ""
+    assert list(run.iterdir()) == []

@@ -84,6 +84,50 @@ def test_anything_else_in_an_output_is_named(tmp_path, spoil, words):
     assert reason is not None and words in reason, reason
 
 
+def test_an_output_rover_sim_may_not_write_in_is_said_so(tmp_path, monkeypatch):
+    """Not writable itself (a read-only archive of runs): it read "holds ./, a directory
+    rover-sim may not empty"; a subdirectory keeps its words. os.access stands in for the
+    permission bits, which root passes by."""
+    import os
+
+    out = _output(tmp_path / "o", {"run.json": "{}", "runs/a/log.csv": "t\n0\n"})
+    denied = {str(out)}
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: str(p) not in denied and real(p, mode))
+    assert not_ours(out, "run.json") == (
+        "files, and rover-sim may not write in it (no write permission)")
+    denied = {str(out / "runs")}
+    assert not_ours(out, "run.json") == "runs/, a directory rover-sim may not empty"
+
+
+def test_a_file_added_to_a_run_inside_a_reproduction_is_the_reproduction_s_too(tmp_path):
+    """`rover-sim plot DIR/runs/NAME` recorded plot.png in the run's manifest only: the
+    reproduction's manifest then saw runs/NAME/plot.png "which rover-sim did not write" and
+    runs/NAME/manifest.json changed, so `reproduce --force` refused the reproduction."""
+    from rover_sim.atomic import add_to_manifest, write_manifest
+
+    outer = tmp_path / "user" / "reproduction"
+    run = outer / "runs" / "a"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text("{}")
+    write_manifest(run)
+    (outer / "results.json").write_text("{}")
+    write_manifest(outer)
+    (tmp_path / "user" / "notes.md").write_text("mine")  # a folder of the user's, no manifest
+    (run / "plot.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    add_to_manifest(run, "plot.png")
+    assert not_ours(run, "run.json") is None
+    assert not_ours(outer, "results.json") is None
+    listed = json.loads((outer / MANIFEST).read_text())["files"]
+    assert sorted(listed) == ["results.json", "runs/a/manifest.json", "runs/a/plot.png",
+                              "runs/a/run.json"]
+    assert sorted(p.name for p in (tmp_path / "user").iterdir()) == ["notes.md", "reproduction"]
+    alone = _output(tmp_path / "alone", {"run.json": "{}"})  # a run in no output: as before
+    (alone / "plot.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    add_to_manifest(alone, "plot.png")
+    assert not_ours(alone, "run.json") is None
+
+
 def test_force_replaces_only_an_output_of_the_same_kind(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     reproduction = _output(tmp_path / "reproduction", {"results.json": "{}"})
@@ -333,9 +377,20 @@ def test_a_directory_in_the_way_of_the_work_is_refused(tmp_path):
 
     (tmp_path / "repro.partial").mkdir()
     (tmp_path / "repro.partial" / "thesis.tex").write_text("mine")
-    with pytest.raises(ValueError, match="not an unfinished reproduction"):
+    with pytest.raises(ValueError, match=r"not an unfinished reproduction \(no settings.json\)"):
         open_work(tmp_path / "repro", SETTINGS, force=True)
     assert (tmp_path / "repro.partial" / "thesis.tex").read_text() == "mine"
+    # one that has a settings.json, but no reproduction's: said so, not "no settings.json"
+    for text, why in (("[]", "its settings.json is not a reproduction's"),
+                      ('{"command": "sweep"}', "its settings.json is not a reproduction's"),
+                      ("{cut", "its settings.json is unreadable")):
+        (tmp_path / "repro.partial" / "settings.json").write_text(text)
+        with pytest.raises(ValueError) as error:
+            open_work(tmp_path / "repro", SETTINGS, force=True)
+        assert error.value.describe("--out x", "--force") == (
+            f"--out x: {tmp_path / 'repro.partial'} exists and is not an unfinished reproduction "
+            f"({why}); move it away")
+        assert (tmp_path / "repro.partial" / "settings.json").read_text() == text
 
 
 def test_reproduce_force_keeps_a_reproduction_that_holds_notes(tmp_path):

@@ -215,6 +215,22 @@ def test_odometry_never_imports_mujoco(log_path):
 BASE = ["--rule", "er2", "--metres-per-count", "0.001", "--track-width", "0.4"]
 
 
+def test_a_directory_that_is_no_bag_is_named_for_what_it_is(tmp_path):
+    """A run directory (rover-sim run --out DIR) or any other directory without a rosbag2
+    metadata.yaml was once called "a ROS 2 bag: give --joint-states TOPIC, ..."."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "log.csv").write_text(LOG)
+    other = tmp_path / "notes"
+    other.mkdir()
+    for path, words in ((run, f"is a run directory: give its log, {run / 'log.csv'}"),
+                        (other, "is a directory, neither a log (LOG.csv) nor a ROS 2 bag (no "
+                                "metadata.yaml)")):
+        out = odometry(path, *BASE)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.splitlines() == [f"rover-sim odometry: error: {path} {words}"]
+
+
 def test_trajectory_never_replaces_the_log_or_an_existing_file(log_path, tmp_path):
     same = odometry(log_path, *BASE, "--trajectory", log_path)
     assert same.returncode == 2 and "is the input log" in same.stderr
@@ -224,9 +240,20 @@ def test_trajectory_never_replaces_the_log_or_an_existing_file(log_path, tmp_pat
     refused = odometry(log_path, *BASE, "--trajectory", other)
     assert refused.returncode == 2 and "--force" in refused.stderr
     assert other.read_text() == "keep"
-    replaced = odometry(log_path, *BASE, "--trajectory", other, "--force")
+    # --force replaces an earlier trajectory only, as plot's --force a PNG only: "keep" (or
+    # another run's log.csv, typed by mistake) was replaced
+    forced = odometry(log_path, *BASE, "--trajectory", other, "--force")
+    assert forced.returncode == 2, forced.stderr
+    assert forced.stderr.splitlines() == [
+        f"rover-sim odometry: error: --trajectory {other} exists and is not a trajectory (CSV "
+        "t,x,y,theta); not replaced, even with --force"]
+    assert other.read_text() == "keep"
+    earlier = tmp_path / "traj.csv"
+    assert odometry(log_path, *BASE, "--trajectory", earlier).returncode == 0
+    earlier.write_text(earlier.read_text().replace("0,0,0,0", "9,9,9,9", 1))
+    replaced = odometry(log_path, *BASE, "--trajectory", earlier, "--force")
     assert replaced.returncode == 0, replaced.stderr
-    assert other.read_text().startswith("t,x,y,theta")
+    assert earlier.read_text().splitlines()[:2] == ["t,x,y,theta", "0,0,0,0"]
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -410,3 +437,28 @@ def test_a_steered_log_is_read_with_its_shares(tmp_path):
     assert out.returncode == 0, out.stderr
     pose = json.loads(out.stdout)
     assert pose["x"] == pytest.approx(0.2, abs=1e-12) and pose["y"] == pytest.approx(0.0)
+
+
+def test_the_help_states_the_ranges_the_options_take(log_path):
+    """--track-width's help said "> 0" while 0.01-100 m is what it takes; --metres-per-count's
+    "> 0" while at most 1 m is."""
+    import argparse
+
+    from cli import odometry as command
+
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    helps = {a.dest: a.help for a in parser._actions}
+    assert "m (0.01-100)" in helps["track_width"]
+    assert "m (> 0, at most 1)" in helps["metres_per_count"]
+    for mpc, width, refused in (("0.001", "0.01", None), ("0.001", "100", None),
+                                ("0.001", "0.0099", "--track-width"),
+                                ("0.001", "100.1", "--track-width"),
+                                ("1", "0.4", None),  # refused by the log's plausibility only
+                                ("1.001", "0.4", "--metres-per-count")):
+        out = odometry(log_path, "--rule", "er1", "--metres-per-count", mpc, "--track-width",
+                       width)
+        said = out.stderr.startswith(f"rover-sim odometry: error: {refused}") if refused else \
+            not out.stderr.startswith(("rover-sim odometry: error: --track-width",
+                                       "rover-sim odometry: error: --metres-per-count"))
+        assert said, (mpc, width, out.stderr)

@@ -99,7 +99,22 @@ DAMAGE = {
     "truth cut at a row's end": (lambda d: _cut(d / "truth.csv", 0.5, True),
                                  ": the file is cut short or damaged"),
     "no log.csv": (lambda d: (d / "log.csv").unlink(), "no log.csv"),
+    # plot's KeyError 'lf' traceback: a truth.csv of the pose alone, no wheel's angle or slip
+    "truth without wheels": (lambda d: _keep_columns(d / "truth.csv", 4),
+                             "truth.csv has no column 'angle_lf'"),
+    # view wrote a recording with its plots cut, RerunWarnings on stderr, exit 0
+    "series short": (lambda d: _keep_rows(d / "series.csv", 100),
+                     "series.csv has 99 rows, log.csv"),
 }
+
+
+def _keep_rows(path, n):
+    path.write_text("".join(path.read_text().splitlines(keepends=True)[:n]))
+
+
+def _keep_columns(path, n):
+    path.write_text("".join(",".join(line.split(",")[:n]).rstrip("\n") + "\n"
+                            for line in path.read_text().splitlines()))
 
 
 @pytest.mark.parametrize("case", list(DAMAGE))
@@ -115,7 +130,8 @@ def test_the_run_reader_refuses_a_damaged_run_in_one_line(run_dir, tmp_path, cas
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("case", ["run.json {}", "nan count"])
+@pytest.mark.parametrize("case", ["run.json {}", "nan count", "truth without wheels",
+                                  "series short"])
 def test_plot_and_view_refuse_a_damaged_run_in_one_line(run_dir, tmp_path, case):
     damage, message = DAMAGE[case]
     damaged = _damaged(run_dir, tmp_path, "damaged", damage)
@@ -137,3 +153,15 @@ def test_series_wheel_rates_are_read_as_rates_not_counts(run_dir):
     rate = files["series"]["rate_lf"]
     assert rate.dtype == np.float64 and np.any(rate != np.round(rate))
     assert files["log"]["lf"].dtype == np.int64
+
+
+def test_a_recording_rrd_that_is_no_recording_is_neither_opened_nor_replaced(run_dir, tmp_path):
+    """view returned DIR/recording.rrd whatever it held (the viewer then opened a text file)."""
+    damaged = _damaged(run_dir, tmp_path, "damaged", lambda d: (d / "recording.rrd").write_text(
+        "my notes"))
+    out = rover_sim("view", damaged, "--rrd-only")
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.splitlines() == [
+        f"rover-sim view: error: {damaged / 'recording.rrd'} is not a Rerun recording; move it "
+        "away, and a new one is built there"]
+    assert (damaged / "recording.rrd").read_text() == "my notes"

@@ -240,3 +240,79 @@ def test_progress_on_a_terminal_is_one_line_redrawn():
     progress.end()
     assert stream.getvalue() == ("\rwinding 200 mm/s ccc:   0%\rwinding 200 mm/s ccc:  25%"
                                  "\rwinding 200 mm/s ccc:  50%\rwinding 200 mm/s ccc: 100%\n")
+
+
+@pytest.mark.parametrize(("command", "line"), [
+    (["run", "--path", "straight", "--speed", "100", "--set", "bekker=1", "--out", "unused"],
+     "rover-sim run: error: --set bekker: unknown parameter 'bekker' (did you mean "
+     "'bekker_n'?)"),
+    (["run", "--path", "straight", "--speed", "100", "--set", "foo=1", "--out", "unused"],
+     "rover-sim run: error: --set foo: unknown parameter 'foo'"),
+    (["reproduce", "--set", "frction=0.6", "--out", "unused"],
+     "rover-sim reproduce: error: --set frction: unknown parameter 'frction' (did you mean "
+     "'friction'?)"),
+    (["wheel-rig", "--load-n", "64", "--slip", "0.1", "--set", "soil.bekker=1"],
+     "rover-sim wheel-rig: error: --set soil.bekker: unknown parameter 'soil.bekker' (did you "
+     "mean 'soil.bekker_n'?)"),
+])
+def test_an_unknown_set_key_is_named_as_the_set_that_gave_it(command, line):
+    """It read "unknown parameter 'bekker'" alone: neither --set nor the name meant."""
+    result = subprocess.run([sys.executable, "-m", "cli", *command], capture_output=True,
+                            text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [line]
+    assert not (ROOT / "unused").exists()
+
+
+@pytest.mark.parametrize(("robot", "words"), [
+    ("models/husky_class", "robot 'models/husky_class' is a directory: give its robot file "
+                           "models/husky_class/robot.toml"),
+    ("nope", "unknown robot 'nope'; choose from pioneer-at, husky-class, rocker-bogie or give a "
+             "robot file PATH/robot.toml"),
+])
+def test_a_robot_that_is_no_robot_is_named_as_the_robot_option(robot, words):
+    """A robot's folder was "unknown robot 'models/husky_class'"; and run, unlike reproduce and
+    sweep, did not say --robot."""
+    result = _run("--path", "straight", "--speed", "100", "--robot", robot, "--out", "unused")
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [f"rover-sim run: error: --robot: {words}"]
+    assert not (ROOT / "unused").exists()
+
+
+def test_the_robot_help_gives_the_husky_class_model_s_mass():
+    """--robot's help said 50 kg; the model's bodies weigh 56.58 kg (models/husky_class)."""
+    import mujoco
+
+    from cli import run
+
+    model = mujoco.MjModel.from_xml_path(str(ROOT / "models" / "husky_class" / "husky_class.xml"))
+    mass = float(model.body_mass.sum())
+    assert mass == pytest.approx(56.582, abs=1e-9)
+    help_text = next(a.help for a in _parser(run)._actions if a.dest == "robot")
+    assert f"husky-class: a {round(mass)} kg four-wheel skid-steer" in help_text
+
+
+def _parser(module):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return parser
+
+
+@pytest.mark.parametrize(("setting", "words"), [
+    ('extra_friction_nm={"lf": -1}', "--set extra_friction_nm: extra_friction_nm['lf'] must be a "
+                                     "finite number >= 0 N m, got -1"),
+    ('extra_friction_nm={"zz": 0.1}', "--set extra_friction_nm: extra_friction_nm: unknown wheel "
+                                      "'zz'"),
+    ('body.tyre_radius_factors={"lf": 0}', "--set body.tyre_radius_factors: "
+                                           "tyre_radius_factors['lf'] must be a finite number"),
+])
+def test_a_bad_entry_of_a_table_parameter_names_its_set(tmp_path, setting, words):
+    """A table's entry (extra_friction_nm['lf']) was refused without the --set that gave it."""
+    result = _run("--path", "straight", "--speed", "100", "--set", setting, "--out",
+                  str(tmp_path / "r"))
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"rover-sim run: error: {words}"), lines
+    assert not (tmp_path / "r").exists()

@@ -253,6 +253,14 @@ def test_resume_after_sigkill_loses_and_repeats_nothing(tmp_path):
     ("[grid]\nseed = [1\n", "not valid TOML"),
     ("", "needs a [grid]"),
     ("[grid]\nextra_friction_nm = [{lb = 1979-05-27}]\n", "extra_friction_nm.lb must be a number"),
+    # a seed beyond 64 bits ran every run, then failed writing results.parquet (OverflowError)
+    ("[grid]\nseed = [1, 99999999999999999999]\n", "[grid] seed: 99999999999999999999 is beyond "
+     "the 64-bit integers of TOML and of the results table (|value| < 2**63)"),
+    ("[grid]\nseed = [1]\n[calibration]\nseed = -9223372036854775809\n",
+     "[calibration] seed: -9223372036854775809 is beyond the 64-bit integers"),
+    # a quoted dotted key beside its table was overwritten by the table's, silently
+    ('[grid]\n"soil.bekker_n" = [1.0]\nsoil.bekker_n = [1.2]\n', "[grid] soil.bekker_n is given "
+     "twice"),
 ])
 def test_bad_spec_is_refused_with_one_line(tmp_path, capsys, text, message):
     out = tmp_path / "out"
@@ -432,3 +440,48 @@ def test_the_sweep_store_speaks_its_own_words(tmp_path):
                               "; choose another directory, or the same spec")
     assert err.value.describe("--out other").startswith("--out other was made from")
     assert "--" not in str(err.value)
+
+
+def test_a_record_that_is_no_finished_tasks_is_a_task_to_redo(tmp_path):
+    """A file in runs/ or calibrations/ that parses but is no task's record ([], {}, a record
+    without its result) is redone, as an unreadable one is; it once reached the results'
+    assembly or the scheduler as a traceback (AttributeError, KeyError 'wall_time_s' or
+    'track_widths', exit 1)."""
+    from experiments.sweep.store import CALIBRATIONS, RUNS, SweepStore
+
+    store = SweepStore(tmp_path)
+    for kind in (RUNS, CALIBRATIONS):
+        store.where(kind).mkdir()
+    run = {"status": "stopped", "wall_time_s": 0.5, "rules": {}, "stats": {}}
+    cal = {"status": "stopped", "wall_time_s": 1.0, "track_widths": {}, "distance_scale": {}}
+    failed = {"status": "failed", "reason": "diverged", "wall_time_s": 0.0}
+    records = {"ok": run, "failed": failed, "list": [], "empty": {}, "null": None,
+               "bad_status": {**run, "status": 5}, "no_wall": {"status": "stopped"},
+               "bool_wall": {**run, "wall_time_s": True}, "rules_list": {**run, "rules": []}}
+    for name, record in records.items():
+        (store.where(RUNS) / f"{name}.json").write_text(json.dumps(record))
+    (store.where(CALIBRATIONS) / "ok.json").write_text(json.dumps(cal))
+    (store.where(CALIBRATIONS) / "no_result.json").write_text(json.dumps(
+        {"status": "stopped", "wall_time_s": 1.0}))
+    assert sorted(store.finished(list(records))) == ["failed", "ok"]
+    assert sorted(store.finished(["ok", "no_result"], kind=CALIBRATIONS)) == ["ok"]
+    assert store.saved("ok") == run and store.saved("list") is None
+
+
+@pytest.mark.parametrize(("text", "fixed"), [
+    ('fixed = {path = "winding"}\n[grid]\nseed = [1]\n', {"path": "winding"}),  # inline table
+    ('[grid]\nseed = [1]\n[fixed.soil]\nbekker_n = 1.0\n', {"soil.bekker_n": 1.0}),
+    ('# mine\n[fixed]  # kept\npath = "winding"\n[grid]\nseed = [1]\n', {"path": "winding"}),
+])
+def test_robot_joins_the_fixed_table_however_the_spec_writes_it(text, fixed):
+    """--robot beside `fixed = {...}` once made the spec "not valid TOML: Cannot declare
+    ('fixed',) twice", blaming a valid spec; a [fixed] header keeps the spec's text."""
+    from cli.sweep import with_robot
+    from experiments.sweep.spec import read_spec
+
+    spec = read_spec(text, where="spec.toml")
+    out = with_robot(text, spec, "husky-class", "spec.toml")
+    assert read_spec(out, where="spec.toml").fixed == {**fixed, "robot": "husky-class"}
+    assert read_spec(out, where="spec.toml").grid == {"seed": [1]}
+    if "[fixed]  # kept" in text:
+        assert out.startswith('# mine\n[fixed]  # kept\nrobot = "husky-class"  # --robot\n')

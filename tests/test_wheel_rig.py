@@ -83,3 +83,39 @@ def test_the_rig_takes_friction_in_the_user_s_word_too():
     with pytest.raises(ValueError, match="set the same parameter"):
         soil_from_args(argparse.Namespace(soil="track", set=["friction=0.6",
                                                              "friction_angle_deg=30"]))
+
+
+def test_out_with_one_slip_is_refused_not_ignored(tmp_path):
+    """--out holds a list's curves; with one slip it was silently ignored (exit 0, no files)."""
+    out = tmp_path / "rig"
+    done = rover_sim("wheel-rig", "--load-n", "64", "--slip", "0.2", "--out", out)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [
+        f"rover-sim wheel-rig: error: --out {out}: only with a list of slips (--slip "
+        "0,0.1,0.2), whose curves it holds; one slip's result is printed"]
+    assert not out.exists()
+
+
+def test_a_list_without_out_is_one_line_before_any_notice():
+    """The missing --out is said alone, not after a fast slip's step notice."""
+    done = rover_sim("wheel-rig", "--load-n", "64", "--slip", "0.1,0.999")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [
+        "rover-sim wheel-rig: error: a list of slips writes curves: give --out DIR"]
+
+
+@pytest.mark.parametrize(("args", "line"), [
+    (["--load-n", "0", "--slip", "0.1"],
+     "--load-n: load_n must be a finite number in [5, 2000] N, got 0.0"),
+    (["--load-n", "64", "--slip", "0.1,1.5"],
+     "--slip: slip must be a finite number in (-1, 1), got 1.5"),
+    (["--load-n", "64", "--slip", "0.1", "--slip-angle-deg", "95"],
+     "--slip-angle-deg: slip_angle_deg must be a finite number in [-60, 60] deg, got 95.0"),
+    (["--load-n", "64", "--slip", "0.1", "--passes", "0"],
+     "--passes: passes must be an integer in [1, 20], got 0"),
+])
+def test_a_bad_rig_value_names_the_option_typed(args, line):
+    """Each refusal names the option (--load-n) beside the parameter, as `rover-sim run` does."""
+    done = rover_sim("wheel-rig", *args, "--json")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [f"rover-sim wheel-rig: error: {line}"]
