@@ -93,3 +93,15 @@ def floor_load_n(model, data) -> float:
     from rover_sim.wheel_rig import floor_load_n as load_on
 
     return load_on(model, data, model.geom("floor").id)
+
+
+def assert_same_tables(saved: dict, read: dict, parts=("log", "truth")) -> None:
+    """``saved`` (a run as the evaluation gets it) holds ``read``'s tables (a run as read_run
+    reads it): the same columns in the same order, each of the same dtype and values."""
+    import numpy as np
+
+    for part in parts:
+        assert list(saved[part]) == list(read[part])
+        for name, column in read[part].items():
+            assert saved[part][name].dtype == column.dtype
+            np.testing.assert_array_equal(saved[part][name], column)

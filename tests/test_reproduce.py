@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import assert_same_tables
 from conftest import rover_sim as _cli
 from experiments.paper import FIG7_SPEEDS, TABLE1_STRAIGHT_SPEEDS, TABLE1_WINDING_SPEEDS, plan
 
@@ -483,7 +484,6 @@ def test_the_run_store_reuses_a_run_of_its_config_redoes_another_and_keeps_a_use
 def test_the_run_store_reads_back_what_the_evaluation_needs_as_the_run_files_hold_it(smoke):
     """What a saved run gives the evaluation is read_run's log, truth and info, value for value
     and dtype for dtype (series.csv, most of the bytes and no input of the evaluation, unread)."""
-    import numpy as np
 
     from experiments.store import RunDirectories
     from rover_sim.run_files import read_run
@@ -493,11 +493,8 @@ def test_the_run_store_reads_back_what_the_evaluation_needs_as_the_run_files_hol
     files = read_run(smoke / "runs" / run.id)
     assert "series" in files and "series" not in read_run(smoke / "runs" / run.id, series=False)
     assert saved["info"] == files["info"]
-    for part in ("log", "truth"):
-        assert list(saved[part]) == list(files[part])
-        for column, values in files[part].items():
-            assert saved[part][column].dtype == values.dtype
-            np.testing.assert_array_equal(saved[part][column], values)
+    assert_same_tables(saved, files)
+
 
 def test_figures_drawn_on_the_workers_are_the_ones_drawn_here(smoke, tmp_path):
     """The CLI draws the figures on its workers (``figures.draw_figures``), shared out among

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import assert_same_tables
 from rover_sim import tables
 from rover_sim.config import RunConfig
 from rover_sim.run_files import read_run, read_saved, save_run, write_csv, write_run
@@ -154,11 +155,7 @@ def test_a_saved_run_reads_back_as_read_run_reads_its_files(result, tmp_path, co
     read = read_run(tmp_path / "saved", series=False)
     assert list(saved) == list(read) == ["info", "log", "truth"]
     assert saved["info"] == read["info"]
-    for table in ("log", "truth"):
-        assert list(saved[table]) == list(read[table])
-        for name, column in read[table].items():
-            assert saved[table][name].dtype == column.dtype
-            np.testing.assert_array_equal(saved[table][name], column)
+    assert_same_tables(saved, read)
 
 
 def test_a_saved_run_that_fails_the_log_contract_is_the_same_error(result, tmp_path):
