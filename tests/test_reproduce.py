@@ -484,7 +484,6 @@ def test_the_run_store_reuses_a_run_of_its_config_redoes_another_and_keeps_a_use
 def test_the_run_store_reads_back_what_the_evaluation_needs_as_the_run_files_hold_it(smoke):
     """What a saved run gives the evaluation is read_run's log, truth and info, value for value
     and dtype for dtype (series.csv, most of the bytes and no input of the evaluation, unread)."""
-
     from experiments.store import RunDirectories
     from rover_sim.run_files import read_run
 
